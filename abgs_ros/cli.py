@@ -1,0 +1,264 @@
+"""The ``abgs`` command (DESIGN.md section 5).
+
+Every failure ends with one line ``abgs: error: ...`` on stderr and a non-zero exit
+status: 2 for bad input (unknown scenario, bad parameter, malformed YAML), 1 for a
+run that failed.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from .model.params import MODES, ConfigError, load_config, parse_override
+
+BAD_INPUT = 2
+FAILED = 1
+
+
+class UsageError(Exception):
+    """Bad input that is not a configuration key (exit status 2)."""
+
+
+# ------------------------------------------------------------------ helpers
+def _overrides(pairs: list[str] | None) -> dict:
+    return dict(parse_override(p) for p in (pairs or []))
+
+
+def _config(args):
+    files = [Path(f) for f in args.params_file] if getattr(args, "params_file", None) else None
+    return load_config(files, _overrides(getattr(args, "set", None)))
+
+
+def _progress_printer(label: str):
+    if not sys.stderr.isatty():
+        return None
+
+    def show(t: float, limit: float) -> None:
+        sys.stderr.write(f"\r{label}: t = {t:6.2f} s (limit {limit:.0f} s)")
+        sys.stderr.flush()
+    return show
+
+
+def _default_out(scenario: str, mode: str, engine: str) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{scenario}-{mode}-{engine}-{stamp}"
+
+
+def _fmt(value, digits=3, unit=""):
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}{unit}"
+    return f"{value}{unit}"
+
+
+def summary_line(m: dict) -> str:
+    head = f"{m['scenario']} / {m['mode']} ({m['engine']})"
+    if m.get("stopping_distance_m") is not None:
+        body = (f"stopped in {m['stopping_distance_m']:.2f} m, {m['stopping_time_s']:.2f} s "
+                f"(mean {m['mean_decel_mps2']:.2f} m/s^2); ideal {m['ideal_stopping_distance_m']:.2f} m, "
+                f"oracle {m['oracle_stopping_distance_m']:.2f} m, efficiency {m['braking_efficiency']:.3f}; "
+                f"path deviation {m['path_deviation_m']:.3f} m, heading change {m['heading_change_deg']:.2f} deg")
+    elif "stopped" in m and m.get("ideal_stopping_distance_m") is not None:
+        body = f"did not stop within {m['sim_time_s']:.1f} s"
+    else:
+        body = f"{m['sim_time_s']:.2f} s simulated"
+    rtf = m.get("real_time_factor")
+    return f"{head}: {body}; {m['steps']} steps, real-time factor {rtf:.1f}" if rtf else f"{head}: {body}"
+
+
+def run_one(config, scenario: str, mode: str, engine: str, out: Path | None, progress=None,
+            write_series: bool = True) -> dict:
+    """Run one scenario in one mode; write metrics.json (and the series or bag) to ``out``."""
+    from .sim.metrics import compute_metrics
+
+    config.scenario(scenario)  # validates the name before anything starts
+    if engine == "graph":
+        from .ros.launcher import run_graph
+
+        return run_graph(config, scenario, mode, out)
+    from .sim.engine import run_inprocess
+
+    result = run_inprocess(config, scenario, mode, progress)
+    metrics = compute_metrics(config, scenario, mode, engine, result.series, result.wall_time_s)
+    metrics["fallbacks"] = result.fallbacks
+    metrics["messages"] = {}
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        if write_series:
+            result.series.write_csv(out / "timeseries.csv")
+    return metrics
+
+
+# ----------------------------------------------------------------- commands
+def cmd_run(args) -> int:
+    config = _config(args)
+    config.scenario(args.scenario)
+    out = Path(args.out) if args.out else _default_out(args.scenario, args.mode, args.engine)
+    progress = _progress_printer(f"{args.scenario}/{args.mode}")
+    metrics = run_one(config, args.scenario, args.mode, args.engine, out, progress)
+    if progress:
+        sys.stderr.write("\n")
+    print(summary_line(metrics))
+    print(f"wrote {out}/metrics.json" + (" and the bag" if args.engine == "graph" else " and timeseries.csv"))
+    if metrics.get("fallbacks"):
+        print(f"fallbacks: {json.dumps(metrics['fallbacks'])}")
+    return 0
+
+
+def _compare_job(job):
+    files, overrides, scenario, mode, engine, out = job
+    config = load_config(files, overrides)
+    return run_one(config, scenario, mode, engine, out, write_series=engine == "inprocess")
+
+
+COMPARE_COLUMNS = (
+    ("scenario", "scenario", None), ("mode", "mode", None),
+    ("stop m", "stopping_distance_m", 2), ("stop s", "stopping_time_s", 2),
+    ("oracle m", "oracle_stopping_distance_m", 2), ("efficiency", "braking_efficiency", 3),
+    ("path dev m", "path_deviation_m", 3), ("heading deg", "heading_change_deg", 2),
+    ("max sideslip deg", "max_sideslip_deg", 2), ("RTF", "real_time_factor", 1))
+
+
+def markdown_table(rows: list[dict]) -> str:
+    head = "| " + " | ".join(c[0] for c in COMPARE_COLUMNS) + " |"
+    rule = "|" + "|".join("---" if c[2] is None else "---:" for c in COMPARE_COLUMNS) + "|"
+    lines = [head, rule]
+    for m in rows:
+        lines.append("| " + " | ".join(_fmt(m.get(key), digits) if digits is not None else str(m.get(key))
+                                       for _, key, digits in COMPARE_COLUMNS) + " |")
+    return "\n".join(lines)
+
+
+def cmd_compare(args) -> int:
+    config = _config(args)
+    scenarios = args.scenarios.split(",") if args.scenarios else [
+        n for n, s in config.scenarios.items() if s.brakes]
+    modes = args.modes.split(",") if args.modes else list(MODES)
+    for name in scenarios:
+        config.scenario(name)
+    for mode in modes:
+        if mode not in MODES:
+            raise ConfigError("--modes", f"unknown mode {mode!r}; allowed: {', '.join(MODES)}")
+    out = Path(args.out) if args.out else Path("runs") / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
+    out.mkdir(parents=True, exist_ok=True)
+    files = [Path(f) for f in args.params_file] if args.params_file else None
+    overrides = _overrides(args.set)
+    jobs = [(files, overrides, s, m, args.engine, out / f"{s}-{m}") for s in scenarios for m in modes]
+    rows: list[dict] = []
+    workers = 1 if args.engine == "graph" else max(1, min(args.jobs, len(jobs)))
+    show = sys.stderr.isatty()
+    if workers == 1:
+        results = map(_compare_job, jobs)
+    else:
+        pool = ProcessPoolExecutor(max_workers=workers)
+        results = pool.map(_compare_job, jobs)
+    for i, metrics in enumerate(results, 1):
+        rows.append(metrics)
+        if show:
+            sys.stderr.write(f"\r{i}/{len(jobs)} runs done")
+            sys.stderr.flush()
+    if show:
+        sys.stderr.write("\n")
+    table = markdown_table(rows)
+    (out / "compare.md").write_text(f"# abgs compare ({args.engine} engine)\n\n{table}\n")
+    (out / "compare.json").write_text(json.dumps(rows, indent=2) + "\n")
+    charts = []
+    try:
+        from .io.report import compare_charts
+        charts = compare_charts(rows, out)
+    except ImportError:
+        pass
+    print(table)
+    print(f"\nwrote {out}/compare.md, compare.json" + (f" and {len(charts)} charts" if charts else ""))
+    return 0
+
+
+def cmd_scenarios(args) -> int:
+    config = _config(args)
+    width = max(len(n) for n in config.scenarios)
+    for name, sc in config.scenarios.items():
+        print(f"{name:<{width}}  {sc.description}")
+    return 0
+
+
+def _forward(module: str, argv: list[str]) -> int:
+    import importlib
+
+    return importlib.import_module(module).main(argv)
+
+
+# ------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="abgs", description="AB-GS braking simulator (ROS 2).")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def config_args(p):
+        p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                       help="override a parameter, e.g. --set slip.target_slip=0.12 (repeatable)")
+        p.add_argument("--params-file", action="append", metavar="FILE",
+                       help="parameter file laid over config/*.yaml (repeatable, later wins)")
+
+    p = sub.add_parser("run", help="simulate one scenario")
+    p.add_argument("--scenario", required=True)
+    p.add_argument("--mode", default="integrated", choices=MODES)
+    p.add_argument("--engine", default="inprocess", choices=("inprocess", "graph"))
+    p.add_argument("--out", help="output directory (default runs/<scenario>-<mode>-<engine>-<time>)")
+    config_args(p)
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("compare", help="scenarios x modes: markdown table, JSON and charts")
+    p.add_argument("--scenarios", help="comma-separated (default: every braking scenario)")
+    p.add_argument("--modes", help="comma-separated (default: none,abs,steer,integrated)")
+    p.add_argument("--engine", default="inprocess", choices=("inprocess", "graph"))
+    p.add_argument("--out")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel in-process runs")
+    config_args(p)
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("scenarios", help="list the scenarios")
+    config_args(p)
+    p.set_defaults(func=cmd_scenarios)
+
+    for name, module, help_text in (
+            ("replay", "abgs_ros.ros.replay_node", "republish a bag with /clock"),
+            ("report", "abgs_ros.io.report", "metrics and PNG figures of a bag or run directory"),
+            ("tune", "abgs_ros.control.tuning", "Ziegler-Nichols / relay tuning of the slip PID"),
+            ("topic", "abgs_ros.ros.topic_tool", "topic list | topic echo TOPIC"),
+            ("bench", "abgs_ros.ros.bench", "performance figures")):
+        p = sub.add_parser(name, help=help_text, add_help=False)
+        p.add_argument("rest", nargs=argparse.REMAINDER)
+        p.set_defaults(func=lambda a, m=module: _forward(m, a.rest))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as exc:
+        print(f"abgs: error: {exc}", file=sys.stderr)
+        return BAD_INPUT
+    except UsageError as exc:
+        print(f"abgs: error: {exc}", file=sys.stderr)
+        return BAD_INPUT
+    except KeyboardInterrupt:
+        print("abgs: interrupted", file=sys.stderr)
+        return 130
+    except ModuleNotFoundError as exc:
+        print(f"abgs: error: {exc.name} is not available ({exc})", file=sys.stderr)
+        return FAILED
+    except RuntimeError as exc:
+        print(f"abgs: error: {exc}", file=sys.stderr)
+        return FAILED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

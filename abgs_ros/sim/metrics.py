@@ -1,0 +1,156 @@
+"""Run metrics (MODEL.md section 8, DESIGN.md section 6), computed from a time series.
+
+Heading change: yaw at the stop minus the yaw the intended path has there
+(``max_heading_error_deg`` is the largest such difference on the way).
+
+Path deviation: the intended path starts at the pose and course angle of brake onset
+and follows the driver's intended curvature kappa_d = delta_driver / (L + K_us v^2)
+along the distance actually travelled; the metric is the largest distance of the car
+from that path up to the stop.  Lane deviation is measured against the initial
+line or circle instead.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..model.params import Config
+from .oracle import ideal_stop_for, oracle_stop
+from .scenario import Driver
+from .timeseries import TimeSeries
+
+
+def _distance_to_polyline(points: np.ndarray, line: np.ndarray, window: int = 200) -> np.ndarray:
+    """For each point i, the distance to the polyline ``line`` near vertex i (+- window)."""
+    out = np.empty(len(points))
+    n = len(line)
+    for i, p in enumerate(points):
+        lo, hi = max(0, i - window), min(n - 1, i + window)
+        a, b = line[lo:hi], line[lo + 1:hi + 1]
+        if len(a) == 0:
+            out[i] = float(np.hypot(*(p - line[min(i, n - 1)])))
+            continue
+        ab = b - a
+        denom = np.maximum((ab * ab).sum(axis=1), 1e-300)
+        u = np.clip(((p - a) * ab).sum(axis=1) / denom, 0.0, 1.0)
+        nearest = a + ab * u[:, None]
+        out[i] = float(np.min(np.hypot(*(p - nearest).T)))
+    return out
+
+
+def _settling(time: np.ndarray, signal: np.ndarray, start: float, final: float, band: float) -> float:
+    """Time after ``start`` from which |signal - final| stays within ``band``."""
+    outside = np.nonzero((time >= start) & (np.abs(signal - final) > band))[0]
+    if len(outside) == 0:
+        return 0.0
+    return float(time[min(outside[-1] + 1, len(time) - 1)] - start)
+
+
+def compute_metrics(config: Config, scenario_name: str, mode: str, engine: str,
+                    series: TimeSeries, wall_time_s: float) -> dict:
+    sc = config.scenario(scenario_name)
+    a = series.arrays()
+    t = a["time_s"]
+    steps = len(t)
+    period = config.sim.control_period_s
+    sim_time = float(t[-1]) if steps else 0.0
+    metrics: dict = {"scenario": scenario_name, "mode": mode, "engine": engine}
+    driver = Driver.for_scenario(config, sc)
+    k_us = driver.understeer_gradient
+    wheelbase = config.vehicle.wheelbase_m
+    speed = np.hypot(a["vx_mps"], a["vy_mps"])
+
+    if sc.brakes:
+        onset = int(np.searchsorted(t, sc.brake_onset_s - 1e-12))
+        stopped = speed[-1] < config.sim.stop_speed_mps
+        xy = np.stack([a["x_m"], a["y_m"]], axis=1)
+        seg = np.hypot(*np.diff(xy[onset:], axis=0).T)
+        travelled = np.concatenate([[0.0], np.cumsum(seg)])
+        distance = float(travelled[-1])
+        stop_time = float(t[-1] - t[onset])
+        v_onset = float(speed[onset])
+        metrics.update(
+            stopped=bool(stopped),
+            stopping_distance_m=distance if stopped else None,
+            stopping_time_s=stop_time if stopped else None,
+            mean_decel_mps2=(v_onset / stop_time) if stopped and stop_time > 0 else None)
+        # intended path from the onset pose, course angle = yaw + sideslip
+        course0 = a["yaw_rad"][onset] + math.atan2(a["vy_mps"][onset], a["vx_mps"][onset])
+        kappa = a["steer_driver_rad"][onset:] / (wheelbase + k_us * speed[onset:] ** 2)
+        ds = np.diff(travelled)
+        heading = course0 + np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * ds)])
+        mid = 0.5 * (heading[1:] + heading[:-1])
+        path = xy[onset] + np.concatenate(
+            [[[0.0, 0.0]], np.cumsum(np.stack([np.cos(mid) * ds, np.sin(mid) * ds], axis=1), axis=0)])
+        deviation = _distance_to_polyline(xy[onset:], path)
+        metrics["path_deviation_m"] = float(deviation.max()) if len(deviation) else 0.0
+        yaw0 = a["yaw_rad"][onset]
+        intended_yaw = yaw0 + (heading - heading[0])
+        heading_error = np.degrees(np.abs(a["yaw_rad"][onset:] - intended_yaw))
+        metrics["heading_change_deg"] = float(heading_error[-1])   # at the stop
+        metrics["max_heading_error_deg"] = float(heading_error.max())  # on the way
+        if sc.straight:
+            line_dir = np.array([math.cos(course0), math.sin(course0)])
+            rel = xy[onset:] - xy[onset]
+            lane = np.abs(rel[:, 0] * line_dir[1] - rel[:, 1] * line_dir[0])
+        else:
+            centre = np.array([0.0, sc.turn_radius_m])  # left turn from the origin, heading +x
+            lane = np.abs(np.hypot(*(xy[onset:] - centre).T) - sc.turn_radius_m)
+        metrics["lane_deviation_m"] = float(lane.max())
+        moving = speed[onset:] > 1.0
+        r_ref = speed[onset:] * a["steer_driver_rad"][onset:] / (wheelbase + k_us * speed[onset:] ** 2)
+        yaw_err = np.abs(a["yaw_rate_rps"][onset:] - r_ref)[moving]
+        metrics["max_yaw_rate_error_dps"] = float(np.degrees(yaw_err.max())) if yaw_err.size else 0.0
+        beta = np.abs(np.arctan2(a["vy_mps"][onset:], a["vx_mps"][onset:]))[moving]
+        metrics["max_sideslip_deg"] = float(np.degrees(beta.max())) if beta.size else 0.0
+        ideal = ideal_stop_for(config, sc)
+        oracle = oracle_stop(config, sc, start_x_m=float(a["x_m"][onset]))
+        metrics.update(ideal_stopping_distance_m=ideal.distance_m, ideal_stopping_time_s=ideal.time_s,
+                       oracle_stopping_distance_m=oracle.distance_m, oracle_stopping_time_s=oracle.time_s,
+                       braking_efficiency=(oracle.distance_m / distance) if stopped else None)
+        # slip: error against the controller's target while the car is above v_on
+        slip = series.wheels("slip_true")[onset:]
+        target = series.wheels("slip_target")[onset:]
+        controlled = a["vx_mps"][onset:] > config.slip.activation_speed_mps
+        braking = a["request_nm_fl"][onset:] >= 0.999 * sc.brake_request_nm
+        window = controlled & braking
+        if window.any():
+            err = slip[window] - target[window]
+            metrics["slip_rms_error"] = [float(v) for v in np.sqrt(np.mean(err ** 2, axis=0))]
+        else:
+            metrics["slip_rms_error"] = [None] * 4
+        metrics["max_slip"] = [float(v) for v in slip.max(axis=0)]
+        cmd = series.wheels("torque_cmd_nm")
+        metrics["max_torque_rate_nmps"] = float(np.max(np.abs(np.diff(cmd, axis=0))) / period) if steps > 1 else 0.0
+    else:
+        metrics.update(stopped=False, stopping_distance_m=None, stopping_time_s=None,
+                       mean_decel_mps2=None, braking_efficiency=None)
+
+    if sc.bump_height_m != 0.0:
+        metrics["suspension"] = _suspension_metrics(config, sc, a)
+    metrics.update(steps=steps, sim_time_s=sim_time, wall_time_s=wall_time_s,
+                   real_time_factor=(sim_time / wall_time_s) if wall_time_s > 0 else None,
+                   parameters_sha256=config.sha256(),
+                   understeer_gradient_s2pm=k_us, driver_steering_angle_rad=driver.steering_angle_rad)
+    return metrics
+
+
+def _suspension_metrics(config: Config, sc, a) -> dict:
+    """2 % settling time and overshoot of the sprung and unsprung responses to the step."""
+    t = a["time_s"]
+    v = config.vehicle
+    hit = (sc.bump_position_m - v.cg_to_front_axle_m) / sc.initial_speed_mps
+    step = sc.bump_height_m
+    out = {"bump_time_s": hit}
+    for name, col, final in (("sprung_displacement", "susp_z_m", step),
+                             ("unsprung_front_displacement", "susp_zuf_m", step)):
+        sig = a[col]
+        peak = float(sig[t >= hit].max()) if (t >= hit).any() else 0.0
+        out[name] = {"settling_time_s": _settling(t, sig, hit, final, 0.02 * abs(step)),
+                     "overshoot": (peak - final) / final, "peak_m": peak}
+    for name, col in (("sprung_velocity", "susp_zd_mps"), ("unsprung_front_velocity", "susp_zufd_mps")):
+        sig = a[col]
+        peak = float(np.abs(sig[t >= hit]).max()) if (t >= hit).any() else 0.0
+        out[name] = {"settling_time_s": _settling(t, sig, hit, 0.0, 0.02 * peak), "peak_mps": peak}
+    return out
