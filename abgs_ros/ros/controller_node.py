@@ -1,0 +1,89 @@
+"""The loop both controller nodes share: wait for one message of step k on each input,
+compute, publish one message on each output, until the plant reports the run finished.
+
+Inputs marked optional (the steering controller's slip-controller inputs) are waited
+for at most ``input_timeout_s`` once; after that their producer counts as lost and
+the last values (or defaults) stand in, so one dead controller does not stall the other.
+"""
+from __future__ import annotations
+
+import json
+from typing import Callable, Sequence
+
+from . import contract as c
+from .lockstep import Inbox, ReadyBoard, publishers_matched, subscriptions_matched, wait_until
+
+IDLE_WAIT_S = 0.2
+
+
+class ControllerLoop:
+    def __init__(self, node, inputs: Sequence[c.Topic], outputs: Sequence[c.Topic],
+                 compute: Callable[[dict], dict], optional: Sequence[str] = (),
+                 input_timeout_s: float = 0.5, startup_timeout_s: float = 60.0):
+        self.node = node
+        self.inbox = Inbox(node, inputs, status=(c.RUN_STATUS,))
+        qos = c.lockstep_qos()
+        self.pubs = {t.name: node.create_publisher(c.message_class(t.type_name), t.name, qos) for t in outputs}
+        self.required = [t.name for t in inputs if t.name not in optional]
+        self.optional = [n for n in optional]
+        self.compute = compute
+        self.input_timeout_s = input_timeout_s
+        self.startup_timeout_s = startup_timeout_s
+        self.ready = ReadyBoard(node)
+        self.lost: set[str] = set()
+        self.last: dict = {}
+        self.finished_steps: int | None = None
+        self.steps = 0
+
+    def expected_subscribers(self) -> dict[str, int]:
+        return {name: len(c.CONSUMERS.get(name, ())) + 1 for name in self.pubs}  # + the recorder
+
+    def start(self) -> None:
+        expected = self.expected_subscribers()
+        names = self.required + self.optional
+        wait_until(lambda: publishers_matched(self.pubs, expected) and subscriptions_matched(self.inbox, names),
+                   self.startup_timeout_s, f"{self.node.get_name()}'s topics to match their peers")
+        self.ready.announce()
+
+    def _status(self) -> None:
+        queue = self.inbox.queues[c.RUN_STATUS.name]
+        while queue:
+            try:
+                status = json.loads(queue.popleft().data)
+            except ValueError:
+                continue
+            if status.get("state") == "finished":
+                self.finished_steps = int(status.get("steps", 0))
+
+    def run(self) -> int:
+        self.start()
+        inbox = self.inbox
+        while True:
+            got = inbox.take_step(self.required, IDLE_WAIT_S)
+            if len(got) < len(self.required):
+                # nothing of a step yet: put back what came, look at the run status
+                for name, msg in got.items():
+                    inbox.queues[name].appendleft(msg)
+                self._status()
+                if self.finished_steps is not None and self.steps >= self.finished_steps:
+                    return 0
+                if self.finished_steps is not None and not any(inbox.queues[n] for n in self.required):
+                    return 0  # the plant finished without us (it fell back): nothing left to do
+                continue
+            wanted = [n for n in self.optional if n not in self.lost]
+            if wanted:
+                extra = inbox.take_step(wanted, self.input_timeout_s)
+                for name in wanted:
+                    if name in extra:
+                        self.last[name] = extra[name]
+                    else:
+                        self.lost.add(name)
+                        self.node.get_logger().warning(
+                            f"no {name} within {self.input_timeout_s:g} s: carrying on without it")
+                got.update(extra)
+            for name in self.optional:
+                if name not in got and name in self.last:
+                    got[name] = self.last[name]
+            for name, msg in self.compute(got).items():
+                self.pubs[name].publish(msg)
+            self.steps += 1

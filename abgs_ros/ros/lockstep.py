@@ -1,0 +1,128 @@
+"""The lockstep's plumbing (DESIGN.md section 3): take messages in arrival order per topic,
+one per step, waiting in one rcl wait set; and the start-up handshake.
+
+No executor and no callbacks: the nodes take messages straight from their
+subscriptions (``take_message``) after waiting on all of them at once.  That is the
+cheapest way rclpy offers to wait for "the next message on each of these inputs",
+and it leaves message order and counting entirely to us.
+"""
+from __future__ import annotations
+
+import json
+import time
+from collections import deque
+from typing import Iterable
+
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+from .contract import STRING, Topic, lockstep_qos, message_class, status_qos
+
+READY_TOPIC = Topic("diagnostics/ready", STRING, "every node", per_step=False)
+
+
+def _noop(_msg) -> None:  # subscriptions are read with take_message, never by callback
+    pass
+
+
+class Inbox:
+    """Queues of received messages for a set of topics."""
+
+    def __init__(self, node, topics: Iterable[Topic], raw: bool = False, status: Iterable[Topic] = ()):
+        self.node = node
+        self.raw = raw
+        self.subscriptions = {}
+        self.types = {}
+        self.queues: dict[str, deque] = {}
+        for topic, qos in [(t, lockstep_qos()) for t in topics] + [(t, status_qos()) for t in status]:
+            cls = message_class(topic.type_name)
+            self.types[topic.name] = cls
+            self.subscriptions[topic.name] = node.create_subscription(cls, topic.name, _noop, qos, raw=raw)
+            self.queues[topic.name] = deque()
+        self._handles = [(name, sub.handle, self.types[name]) for name, sub in self.subscriptions.items()]
+        self._wait_set = _rclpy.WaitSet(len(self._handles), 0, 0, 0, 0, 0, node.context.handle)
+
+    def poll(self) -> int:
+        """Move every message already received into the queues; returns how many."""
+        n = 0
+        for name, handle, cls in self._handles:
+            queue = self.queues[name]
+            while True:
+                taken = handle.take_message(cls, self.raw)
+                if taken is None:
+                    break
+                queue.append(taken[0])
+                n += 1
+        return n
+
+    def wait(self, timeout_s: float) -> None:
+        """Block until any subscription has data or ``timeout_s`` passes."""
+        ws = self._wait_set
+        ws.clear_entities()
+        for _, handle, _ in self._handles:
+            ws.add_subscription(handle)
+        ws.wait(int(timeout_s * 1e9))
+
+    def take_step(self, names: Iterable[str], timeout_s: float) -> dict:
+        """One message from each of ``names``; those missing after ``timeout_s`` are absent."""
+        names = tuple(names)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            self.poll()
+            if all(self.queues[n] for n in names):
+                break
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                break
+            self.wait(min(remaining, 0.25))
+        return {n: self.queues[n].popleft() for n in names if self.queues[n]}
+
+    def publisher_counts(self) -> dict[str, int]:
+        return {name: sub.get_publisher_count() for name, sub in self.subscriptions.items()}
+
+
+class ReadyBoard:
+    """Start-up handshake: each node says 'ready' once all its own pairs are matched.
+
+    DDS matching is per pair and volatile samples written before a pair matched are
+    never delivered, so step 0 waits until every node has seen its own publishers
+    matched by their consumers and its subscriptions matched by their producers.
+    """
+
+    def __init__(self, node):
+        self.node = node
+        self.publisher = node.create_publisher(message_class(STRING), READY_TOPIC.name, status_qos())
+        self.inbox = Inbox(node, (), status=(READY_TOPIC,))
+        self.seen: set[str] = set()
+
+    def announce(self) -> None:
+        msg = message_class(STRING)()
+        msg.data = json.dumps({"node": self.node.get_name(), "ready": True})
+        self.publisher.publish(msg)
+
+    def collect(self) -> set[str]:
+        self.inbox.poll()
+        queue = self.inbox.queues[READY_TOPIC.name]
+        while queue:
+            try:
+                self.seen.add(json.loads(queue.popleft().data)["node"])
+            except (ValueError, KeyError, TypeError):
+                pass
+        return self.seen
+
+
+def wait_until(predicate, timeout_s: float, what: str, poll_s: float = 0.005) -> None:
+    """Poll ``predicate`` until true; RuntimeError naming ``what`` after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+        time.sleep(poll_s)
+
+
+def publishers_matched(publishers: dict, expected: dict[str, int]) -> bool:
+    return all(publishers[name].get_subscription_count() >= n for name, n in expected.items())
+
+
+def subscriptions_matched(inbox: Inbox, names: Iterable[str]) -> bool:
+    counts = inbox.publisher_counts()
+    return all(counts[n] >= 1 for n in names)

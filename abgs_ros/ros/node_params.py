@@ -1,0 +1,79 @@
+"""Declare every configuration key as a ROS parameter with a descriptor, read them back
+and validate them into the same Config the in-process engine uses.
+
+Defaults are the package's config/*.yaml; ``--ros-args --params-file F`` and
+``-p key:=value`` override them as usual in ROS 2.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+
+from ..model.params import MODES, Config, ConfigError, load_config, load_flat, spec_for
+
+_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+          float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+
+#: run-level parameters every node of the graph shares
+RUN_PARAMETERS = {
+    "run.scenario": ("straight_dry", "scenario name (see `abgs scenarios`)"),
+    "run.mode": ("integrated", "controller mode: " + ", ".join(MODES)),
+}
+
+
+def _descriptor(key: str, value: Any) -> ParameterDescriptor:
+    spec = spec_for(key)
+    d = ParameterDescriptor(name=key, type=_TYPES[type(value)])
+    if spec is None:
+        return d
+    unit = f" [{spec.unit}]" if spec.unit and spec.unit != "-" else ""
+    d.description = f"{spec.description}{unit}; allowed: {spec.allowed()}"
+    if spec.kind == "float" and spec.minimum is not None and spec.maximum is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(spec.minimum),
+                                                     to_value=float(spec.maximum), step=0.0)]
+    elif spec.kind == "int" and spec.minimum is not None and spec.maximum is not None:
+        d.integer_range = [IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=0)]
+    return d
+
+
+def declare_config(node, extra: dict[str, tuple[Any, str]] | None = None) -> tuple[Config, dict[str, Any]]:
+    """Declare all parameters on ``node``; return the validated Config and the run values.
+
+    Raises ConfigError (one line, naming the key) on any bad value.
+    """
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+    flat = load_flat()
+    values: dict[str, Any] = {}
+    for key, default in flat.items():
+        try:
+            values[key] = node.declare_parameter(key, default, _descriptor(key, default)).value
+        except InvalidParameterTypeException as exc:
+            raise ConfigError(key, f"wrong type ({exc}); write floats with a decimal point") from None
+        except InvalidParameterValueException:
+            raise ConfigError(key, f"out of range; allowed: {spec_for(key).allowed()}") from None
+    run: dict[str, Any] = {}
+    for key, (default, description) in {**RUN_PARAMETERS, **(extra or {})}.items():
+        descriptor = ParameterDescriptor(name=key, type=_TYPES[type(default)], description=description)
+        try:
+            run[key] = node.declare_parameter(key, default, descriptor).value
+        except InvalidParameterTypeException as exc:
+            raise ConfigError(key, f"wrong type ({exc})") from None
+    config = load_config(flat=values)
+    config.scenario(run["run.scenario"])
+    if run["run.mode"] not in MODES:
+        raise ConfigError("run.mode", f"unknown mode {run['run.mode']!r}; allowed: {', '.join(MODES)}")
+    return config, run
+
+
+def resolved_parameter_file(config: Config, run: dict[str, Any]) -> dict:
+    """A ROS 2 parameter-file mapping that reproduces this configuration on every node."""
+    params: dict[str, Any] = {"use_sim_time": True}
+    for key, value in {**config.flat, **run}.items():
+        branch = params
+        *parents, leaf = key.split(".")
+        for part in parents:
+            branch = branch.setdefault(part, {})
+        branch[leaf] = value
+    return {"/**": {"ros__parameters": params}}

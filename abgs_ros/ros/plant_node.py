@@ -1,0 +1,140 @@
+"""plant: the scenario driver and the vehicle physics; owns simulated time.
+
+Per step k: publish /clock = t_k and the sensors of step k, take one command of
+step k from each controller, integrate to t_(k+1).  A controller silent for
+``fallback_timeout_s`` is replaced for the rest of the run (brake: the driver's
+request, as a real ABS falls back to conventional braking; steering: no
+correction) and the event is published on diagnostics/events.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+from rclpy.duration import Duration
+
+from ..sim.plant import PlantSession
+from . import contract as c
+from .lockstep import Inbox, ReadyBoard, publishers_matched, subscriptions_matched, wait_until
+from .messages import NS, sensor_messages, wheel_values
+from .node_main import run_node
+from .node_params import declare_config
+
+PLANT_TOPICS = (c.CLOCK_TOPIC, c.WHEEL_SPEEDS, c.TWIST_TOPIC, c.POSE_TOPIC, c.ACCEL_TOPIC,
+                c.BRAKE_REQUEST, c.STEERING_ANGLE, c.PLANT_DIAGNOSTICS)
+CONTROLLERS = {c.BRAKE_TORQUE.name: "slip_controller", c.STEERING_CORRECTION.name: "steering_controller"}
+
+EXTRA_PARAMETERS = {
+    "plant.fallback_timeout_s": (1.0, "wall time a controller may take for one step before the fallback [s]"),
+    "plant.startup_timeout_s": (60.0, "wall time to wait for every peer before step 0 [s]"),
+    "plant.wait_for": ("slip_controller,steering_controller,recorder",
+                       "nodes whose ready handshake step 0 waits for (comma-separated; '' for none)"),
+}
+
+
+class Plant:
+    def __init__(self, node):
+        self.node = node
+        self.config, run = declare_config(node, EXTRA_PARAMETERS)
+        self.session = PlantSession(self.config, run["run.scenario"])
+        self.fallback_timeout_s = float(run["plant.fallback_timeout_s"])
+        self.startup_timeout_s = float(run["plant.startup_timeout_s"])
+        self.wait_for = {n.strip() for n in run["plant.wait_for"].split(",") if n.strip()}
+        self.period_ns = round(self.config.sim.control_period_s * NS)
+        qos = c.lockstep_qos()
+        self.pubs = {t.name: node.create_publisher(c.message_class(t.type_name), t.name, qos) for t in PLANT_TOPICS}
+        self.events_pub = node.create_publisher(c.message_class(c.STRING), c.EVENTS.name, c.status_qos())
+        self.status_pub = node.create_publisher(c.message_class(c.STRING), c.RUN_STATUS.name, c.status_qos())
+        self.inbox = Inbox(node, c.PLANT_INPUTS)
+        self.ready = ReadyBoard(node)
+        self.lost: set[str] = set()     # controllers replaced by their fallback
+        self.events: list[dict] = []
+
+    def _string(self, payload: dict):
+        msg = c.message_class(c.STRING)()
+        msg.data = json.dumps(payload)
+        return msg
+
+    def event(self, **payload) -> None:
+        payload.setdefault("step", self.session.step_index)
+        payload.setdefault("time_s", self.session.time_s)
+        self.events.append(payload)
+        self.node.get_logger().warning(json.dumps(payload))
+        self.events_pub.publish(self._string(payload))
+
+    def expected_subscribers(self) -> dict[str, int]:
+        recorder = 1 if "recorder" in self.wait_for else 0
+        expected = {}
+        for topic in PLANT_TOPICS:
+            consumers = [n for n in c.CONSUMERS.get(topic.name, ()) if n in self.wait_for]
+            expected[topic.name] = len(consumers) + recorder
+        return expected
+
+    def start(self) -> None:
+        expected = self.expected_subscribers()
+        self.node.get_logger().info(f"waiting for {sorted(self.wait_for) or 'nobody'}")
+
+        def all_ready() -> bool:
+            return (self.wait_for <= self.ready.collect() and publishers_matched(self.pubs, expected)
+                    and subscriptions_matched(self.inbox, [n for n, who in CONTROLLERS.items()
+                                                            if who in self.wait_for]))
+        wait_until(all_ready, self.startup_timeout_s, "the controllers and the recorder (ready handshake)")
+        self.ready.announce()
+
+    def commands(self) -> tuple[list[float], float]:
+        """The controllers' commands of this step, or their fallbacks."""
+        waiting = [n for n, who in CONTROLLERS.items() if who not in self.lost]
+        got = self.inbox.take_step(waiting, self.fallback_timeout_s)
+        for name, who in CONTROLLERS.items():
+            queue = self.inbox.queues[name]
+            if who in self.lost:
+                queue.clear()  # a lost controller's late messages belong to no step
+            elif queue:
+                self.event(kind="rejected_command", topic=name, controller=who, extra_messages=len(queue),
+                           reason="more than one command in one step")
+                queue.clear()
+            if who not in self.lost and name not in got:
+                self.lost.add(who)
+                fallback = "driver request" if name == c.BRAKE_TORQUE.name else "no correction"
+                self.event(kind="fallback", controller=who, topic=name, fallback=fallback,
+                           reason=f"no {name} within {self.fallback_timeout_s:g} s")
+        torque = self.session.fallback_brake()
+        if c.BRAKE_TORQUE.name in got:
+            try:
+                torque = wheel_values(got[c.BRAKE_TORQUE.name])
+            except ValueError as exc:
+                self.event(kind="rejected_command", topic=c.BRAKE_TORQUE.name, reason=str(exc))
+        correction = got[c.STEERING_CORRECTION.name].data if c.STEERING_CORRECTION.name in got else 0.0
+        return torque, correction
+
+    def run(self) -> int:
+        self.start()
+        session = self.session
+        self.status_pub.publish(self._string({"state": "running", "steps": 0}))
+        started = time.perf_counter()
+        while True:
+            messages = sensor_messages(session.sensors(), self.period_ns)
+            for name, pub in self.pubs.items():
+                pub.publish(messages[name])
+            torque, correction = self.commands()
+            if session.finished:
+                break
+            session.advance(torque, correction)
+        wall = time.perf_counter() - started
+        steps = session.step_index + 1
+        self.status_pub.publish(self._string({
+            "state": "finished", "steps": steps, "sim_time_s": session.time_s, "wall_time_s": wall,
+            "stopped": session.stopped, "fallbacks": self.events}))
+        for pub in [*self.pubs.values(), self.status_pub, self.events_pub]:
+            pub.wait_for_all_acked(Duration(seconds=5))  # deliver the last step before leaving
+        self.node.get_logger().info(f"finished: {steps} steps, {session.time_s:.3f} s simulated in {wall:.2f} s")
+        return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node("plant", lambda node: Plant(node).run(), argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,143 @@
+"""recorder: writes every topic of the graph to a rosbag2-style MCAP directory, from
+the serialized bytes on the wire (no decode, no re-encode), then metrics.json.
+
+The n-th message of a per-step topic belongs to step n, so its log time is
+n * control_period (simulated time, exactly the stamp the plant gave that step);
+events and status messages carry the time of the latest /clock.  The bag is
+finished cleanly on SIGINT / SIGTERM too.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+from rclpy.serialization import deserialize_message
+
+from ..io.bag import BagWriter, qos_profiles_yaml
+from . import contract as c
+from .lockstep import Inbox, ReadyBoard, subscriptions_matched, wait_until
+from .messages import NS
+from .node_main import Stop, run_node
+from .node_params import declare_config
+
+EXTRA_PARAMETERS = {
+    "recorder.output_dir": ("", "bag directory to write (required)"),
+    "recorder.drain_timeout_s": (5.0, "after the plant finished, wall time to wait for the last messages [s]"),
+    "recorder.startup_timeout_s": (60.0, "wall time to wait for every publisher before giving up [s]"),
+}
+
+
+class Recorder:
+    def __init__(self, node):
+        self.node = node
+        self.config, run = declare_config(node, EXTRA_PARAMETERS)
+        self.run_values = run
+        out = run["recorder.output_dir"]
+        if not out:
+            from ..model.params import ConfigError
+
+            raise ConfigError("recorder.output_dir", "required: the bag directory to write")
+        self.out = Path(out)
+        self.period_ns = round(self.config.sim.control_period_s * NS)
+        self.drain_timeout_s = float(run["recorder.drain_timeout_s"])
+        self.startup_timeout_s = float(run["recorder.startup_timeout_s"])
+        self.inbox = Inbox(node, c.STEP_TOPICS, raw=True, status=(c.EVENTS, c.RUN_STATUS))
+        self.ready = ReadyBoard(node)
+        self.writer = BagWriter(self.out, overwrite=True)
+        for topic in c.STEP_TOPICS:
+            self.writer.add_topic(topic.name if topic.name.startswith("/") else "/" + topic.name,
+                                  topic.type_name, qos_profiles_yaml(None))
+        for topic in (c.EVENTS, c.RUN_STATUS):
+            self.writer.add_topic("/" + topic.name, topic.type_name,
+                                  qos_profiles_yaml(100, durability="transient_local"))
+        self.counts = {t.name: 0 for t in c.ALL_TOPICS}
+        self.status: dict = {}
+        self.events: list[dict] = []
+
+    @staticmethod
+    def bag_name(topic: str) -> str:
+        return topic if topic.startswith("/") else "/" + topic
+
+    def drain(self) -> int:
+        """Write everything received so far; returns how many messages."""
+        self.inbox.poll()
+        n = 0
+        for topic in c.STEP_TOPICS:
+            queue = self.inbox.queues[topic.name]
+            while queue:
+                data = queue.popleft()
+                self.writer.write(self.bag_name(topic.name), data, self.counts[topic.name] * self.period_ns)
+                self.counts[topic.name] += 1
+                n += 1
+        now_ns = max(self.counts[c.CLOCK_TOPIC.name] - 1, 0) * self.period_ns
+        for topic in (c.EVENTS, c.RUN_STATUS):
+            queue = self.inbox.queues[topic.name]
+            while queue:
+                data = queue.popleft()
+                self.writer.write(self.bag_name(topic.name), data, now_ns)
+                self.counts[topic.name] += 1
+                n += 1
+                payload = json.loads(deserialize_message(data, c.message_class(c.STRING)).data)
+                if topic is c.RUN_STATUS:
+                    self.status = payload
+                else:
+                    self.events.append(payload)
+        return n
+
+    def complete(self) -> bool:
+        steps = self.status.get("steps")
+        return (self.status.get("state") == "finished" and steps is not None
+                and all(self.counts[t.name] >= steps for t in c.STEP_TOPICS))
+
+    def run(self) -> int:
+        names = [t.name for t in c.STEP_TOPICS]
+        try:
+            wait_until(lambda: subscriptions_matched(self.inbox, names), self.startup_timeout_s,
+                       "every publisher of the graph")
+            self.ready.announce()
+            finished_at = None
+            while not self.complete():
+                if self.drain() == 0:
+                    self.inbox.wait(0.2)
+                if self.status.get("state") == "finished":
+                    finished_at = finished_at or time.monotonic()
+                    if time.monotonic() - finished_at > self.drain_timeout_s:
+                        break  # a controller died: record what came and say what is missing
+            self.drain()
+        except Stop:
+            self.drain()
+            self.finish(interrupted=True)
+            raise
+        return self.finish(interrupted=False)
+
+    def finish(self, interrupted: bool) -> int:
+        self.writer.close({"abgs_scenario": self.run_values["run.scenario"], "abgs_mode": self.run_values["run.mode"]})
+        steps = self.status.get("steps")
+        missing = {t.name: steps - self.counts[t.name] for t in c.STEP_TOPICS
+                   if steps is not None and self.counts[t.name] < steps}
+        if interrupted or steps is None:
+            self.node.get_logger().warning(f"bag closed before the run finished: {self.out}")
+            return 0
+        from ..io.bag_series import series_from_bag
+        from ..sim.metrics import compute_metrics
+
+        series = series_from_bag(self.out, self.config)
+        metrics = compute_metrics(self.config, self.run_values["run.scenario"], self.run_values["run.mode"],
+                                  "graph", series, float(self.status.get("wall_time_s", 0.0)))
+        metrics["messages"] = {self.bag_name(t.name): self.counts[t.name] for t in c.ALL_TOPICS}
+        metrics["missing_messages"] = {self.bag_name(k): v for k, v in missing.items()}
+        metrics["fallbacks"] = [e for e in self.events if e.get("kind") == "fallback"]
+        metrics["events"] = self.events
+        (self.out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        self.node.get_logger().info(f"wrote {self.out} ({sum(self.counts.values())} messages)")
+        return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node("recorder", lambda node: Recorder(node).run(), argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

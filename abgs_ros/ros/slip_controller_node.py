@@ -1,0 +1,39 @@
+"""slip_controller: the four wheel-slip PIDs (and the mode's pass-through) as a node.
+
+Inputs per step: wheel_speeds, vehicle/twist, driver/brake_request.
+Outputs per step: wheel_slip, brake_torque, diagnostics/slip_target.
+"""
+from __future__ import annotations
+
+import sys
+
+from ..sim.engine import make_controllers
+from ..sim.scenario import Driver
+from . import contract as c
+from .controller_node import ControllerLoop
+from .messages import array, twist_tuple, wheel_values
+from .node_main import run_node
+from .node_params import declare_config
+
+
+def build(node) -> ControllerLoop:
+    config, run = declare_config(node)
+    scenario = run["run.scenario"]
+    k_us = Driver.for_scenario(config, config.scenario(scenario)).understeer_gradient
+    controller = make_controllers(config, scenario, run["run.mode"], k_us).slip
+
+    def compute(got: dict) -> dict:
+        slip, torque = controller.step(wheel_values(got[c.WHEEL_SPEEDS.name]), twist_tuple(got[c.TWIST_TOPIC.name]),
+                                       wheel_values(got[c.BRAKE_REQUEST.name]))
+        return {c.WHEEL_SLIP.name: array(slip), c.BRAKE_TORQUE.name: array(torque),
+                c.SLIP_TARGET.name: array(controller.targets)}
+
+    return ControllerLoop(node, c.SLIP_CONTROLLER_INPUTS, (c.WHEEL_SLIP, c.BRAKE_TORQUE, c.SLIP_TARGET), compute)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node("slip_controller", lambda node: build(node).run(), argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

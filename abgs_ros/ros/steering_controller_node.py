@@ -1,0 +1,46 @@
+"""steering_controller: the yaw-rate / course steering correction as a node.
+
+Inputs per step: vehicle/twist, driver/steering_angle (from the plant), wheel_slip and
+brake_torque (from the slip controller; if it goes silent, the last values stand in).
+Output per step: steering_correction.
+"""
+from __future__ import annotations
+
+import sys
+
+from ..sim.engine import make_controllers
+from ..sim.scenario import Driver
+from . import contract as c
+from .controller_node import ControllerLoop
+from .messages import scalar, twist_tuple, wheel_values
+from .node_main import run_node
+from .node_params import declare_config
+
+ZERO4 = [0.0] * 4
+
+
+def build(node) -> ControllerLoop:
+    config, run = declare_config(node, {"steering_controller.input_timeout_s": (
+        0.5, "wall time to wait for the slip controller's inputs before carrying on without them [s]")})
+    scenario = run["run.scenario"]
+    k_us = Driver.for_scenario(config, config.scenario(scenario)).understeer_gradient
+    controller = make_controllers(config, scenario, run["run.mode"], k_us).steering
+
+    def compute(got: dict) -> dict:
+        slip = wheel_values(got[c.WHEEL_SLIP.name]) if c.WHEEL_SLIP.name in got else ZERO4
+        torque = wheel_values(got[c.BRAKE_TORQUE.name]) if c.BRAKE_TORQUE.name in got else ZERO4
+        correction = controller.step(twist_tuple(got[c.TWIST_TOPIC.name]), got[c.STEERING_ANGLE.name].data,
+                                     slip, torque)
+        return {c.STEERING_CORRECTION.name: scalar(correction)}
+
+    return ControllerLoop(node, c.STEERING_CONTROLLER_INPUTS, (c.STEERING_CORRECTION,), compute,
+                          optional=(c.WHEEL_SLIP.name, c.BRAKE_TORQUE.name),
+                          input_timeout_s=float(run["steering_controller.input_timeout_s"]))
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node("steering_controller", lambda node: build(node).run(), argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
