@@ -54,12 +54,13 @@ class Inbox:
                 n += 1
         return n
 
-    def wait(self, timeout_s: float) -> None:
-        """Block until any subscription has data or ``timeout_s`` passes."""
+    def wait(self, timeout_s: float, names: Iterable[str] | None = None) -> None:
+        """Block until one of ``names`` (default: any) has data or ``timeout_s`` passes."""
         ws = self._wait_set
         ws.clear_entities()
-        for _, handle, _ in self._handles:
-            ws.add_subscription(handle)
+        for name, handle, _ in self._handles:
+            if names is None or name in names:
+                ws.add_subscription(handle)
         ws.wait(int(timeout_s * 1e9))
 
     def take_step(self, names: Iterable[str], timeout_s: float) -> dict:
@@ -73,7 +74,7 @@ class Inbox:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 break
-            self.wait(min(remaining, 0.25))
+            self.wait(min(remaining, 0.25), [n for n in names if not self.queues[n]])
         return {n: self.queues[n].popleft() for n in names if self.queues[n]}
 
     def publisher_counts(self) -> dict[str, int]:

@@ -9,6 +9,7 @@ correction) and the event is published on diagnostics/events.
 from __future__ import annotations
 
 import json
+import statistics
 import sys
 import time
 
@@ -21,8 +22,10 @@ from .messages import NS, sensor_messages, wheel_values
 from .node_main import run_node
 from .node_params import declare_config
 
-PLANT_TOPICS = (c.CLOCK_TOPIC, c.WHEEL_SPEEDS, c.TWIST_TOPIC, c.POSE_TOPIC, c.ACCEL_TOPIC,
-                c.BRAKE_REQUEST, c.STEERING_ANGLE, c.PLANT_DIAGNOSTICS)
+# Publishing order: what the controllers wait for first, so they start computing while
+# the plant is still publishing what only the recorder reads.
+PLANT_TOPICS = (c.WHEEL_SPEEDS, c.TWIST_TOPIC, c.BRAKE_REQUEST, c.STEERING_ANGLE, c.CLOCK_TOPIC,
+                c.POSE_TOPIC, c.ACCEL_TOPIC, c.PLANT_DIAGNOSTICS)
 CONTROLLERS = {c.BRAKE_TORQUE.name: "slip_controller", c.STEERING_CORRECTION.name: "steering_controller"}
 
 EXTRA_PARAMETERS = {
@@ -112,7 +115,9 @@ class Plant:
         self.start()
         session = self.session
         self.status_pub.publish(self._string({"state": "running", "steps": 0}))
-        started = time.perf_counter()
+        clock = time.perf_counter
+        started = previous = clock()
+        step_wall_s = []
         while True:
             messages = sensor_messages(session.sensors(), self.period_ns)
             for name, pub in self.pubs.items():
@@ -121,11 +126,15 @@ class Plant:
             if session.finished:
                 break
             session.advance(torque, correction)
-        wall = time.perf_counter() - started
+            now = clock()
+            step_wall_s.append(now - previous)
+            previous = now
+        wall = clock() - started
         steps = session.step_index + 1
         self.status_pub.publish(self._string({
             "state": "finished", "steps": steps, "sim_time_s": session.time_s, "wall_time_s": wall,
-            "stopped": session.stopped, "fallbacks": self.events}))
+            "stopped": session.stopped, "fallbacks": self.events,
+            "median_step_us": 1e6 * statistics.median(step_wall_s) if step_wall_s else None}))
         for pub in [*self.pubs.values(), self.status_pub, self.events_pub]:
             pub.wait_for_all_acked(Duration(seconds=5))  # deliver the last step before leaving
         self.node.get_logger().info(f"finished: {steps} steps, {session.time_s:.3f} s simulated in {wall:.2f} s")

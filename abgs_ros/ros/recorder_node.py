@@ -26,6 +26,7 @@ EXTRA_PARAMETERS = {
     "recorder.output_dir": ("", "bag directory to write (required)"),
     "recorder.drain_timeout_s": (5.0, "after the plant finished, wall time to wait for the last messages [s]"),
     "recorder.startup_timeout_s": (60.0, "wall time to wait for every publisher before giving up [s]"),
+    "recorder.batch_period_s": (0.02, "the recorder takes what arrived this often, not per message [s]"),
 }
 
 
@@ -43,6 +44,7 @@ class Recorder:
         self.period_ns = round(self.config.sim.control_period_s * NS)
         self.drain_timeout_s = float(run["recorder.drain_timeout_s"])
         self.startup_timeout_s = float(run["recorder.startup_timeout_s"])
+        self.batch_period_s = float(run["recorder.batch_period_s"])
         self.inbox = Inbox(node, c.STEP_TOPICS, raw=True, status=(c.EVENTS, c.RUN_STATUS))
         self.ready = ReadyBoard(node)
         self.writer = BagWriter(self.out, overwrite=True)
@@ -99,8 +101,10 @@ class Recorder:
             self.ready.announce()
             finished_at = None
             while not self.complete():
-                if self.drain() == 0:
-                    self.inbox.wait(0.2)
+                # batches, not a wake-up per message: the recorder is not in the lockstep,
+                # and on two cores every wake-up it saves is time the loop gets back
+                self.drain()
+                time.sleep(self.batch_period_s)
                 if self.status.get("state") == "finished":
                     finished_at = finished_at or time.monotonic()
                     if time.monotonic() - finished_at > self.drain_timeout_s:
@@ -130,6 +134,7 @@ class Recorder:
         metrics["missing_messages"] = {self.bag_name(k): v for k, v in missing.items()}
         metrics["fallbacks"] = [e for e in self.events if e.get("kind") == "fallback"]
         metrics["events"] = self.events
+        metrics["median_step_us"] = self.status.get("median_step_us")
         (self.out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
         self.node.get_logger().info(f"wrote {self.out} ({sum(self.counts.values())} messages)")
         return 0

@@ -1,0 +1,170 @@
+"""The node graph against the in-process engine, and its failure behaviour.
+
+Each test starts the four nodes as processes on a ROS domain of its own; the
+launcher kills every process it started, also when a test fails.
+"""
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from abgs_ros.io.bag import BagReader
+from abgs_ros.io.bag_series import series_from_bag
+from abgs_ros.model.params import load_config
+from abgs_ros.ros.contract import STEP_TOPICS
+from abgs_ros.ros.launcher import run_graph
+from abgs_ros.sim.engine import run_inprocess
+from abgs_ros.sim.metrics import compute_metrics
+
+NOT_PHYSICS = {"engine", "wall_time_s", "real_time_factor", "messages", "fallbacks", "events",
+               "missing_messages", "logs", "median_step_us"}
+STEP_NAMES = ["/" + t.name.lstrip("/") for t in STEP_TOPICS]
+_DOMAINS = iter(range(100 + os.getpid() % 50 * 2, 232))
+
+
+def domain() -> int:
+    return next(_DOMAINS)
+
+
+@pytest.fixture(scope="module")
+def config():
+    return load_config()
+
+
+def inprocess(config, scenario, mode):
+    result = run_inprocess(config, scenario, mode)
+    return result, compute_metrics(config, scenario, mode, "inprocess", result.series, result.wall_time_s)
+
+
+def physics(metrics: dict) -> dict:
+    return {k: v for k, v in metrics.items() if k not in NOT_PHYSICS}
+
+
+@pytest.fixture(scope="module")
+def straight_dry_run(config, tmp_path_factory):
+    out = tmp_path_factory.mktemp("graph") / "straight_dry"
+    return out, run_graph(config, "straight_dry", "integrated", out, domain_id=domain())
+
+
+def test_graph_equals_inprocess_bit_for_bit(config, straight_dry_run):
+    out, graph = straight_dry_run
+    result, reference = inprocess(config, "straight_dry", "integrated")
+    assert physics(graph) == physics(reference)
+    bag_rows = np.asarray(series_from_bag(out, config).rows)
+    assert np.array_equal(bag_rows, np.asarray(result.series.rows))
+
+
+def test_nothing_lost(config, straight_dry_run):
+    out, graph = straight_dry_run
+    steps = graph["steps"]
+    for name in STEP_NAMES:
+        assert graph["messages"][name] == steps, name
+    summary = BagReader(out).message_counts()
+    assert {n: summary[n] for n in STEP_NAMES} == {n: steps for n in STEP_NAMES}
+    meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["storage_identifier"] == "mcap"
+    listed = {t["topic_metadata"]["name"]: (t["topic_metadata"]["type"], t["message_count"])
+              for t in meta["topics_with_message_count"]}
+    for topic in STEP_TOPICS:
+        name = "/" + topic.name.lstrip("/")
+        assert listed[name] == (topic.type_name, steps)
+    assert meta["message_count"] == sum(summary.values())
+
+
+def test_every_message_decodes_with_mcap_ros2(straight_dry_run):
+    from mcap_ros2.reader import read_ros2_messages
+
+    out, graph = straight_dry_run
+    mcap_file = next(out.glob("*.mcap"))
+    counts = {}
+    clock_ns = []
+    for m in read_ros2_messages(str(mcap_file)):
+        counts[m.channel.topic] = counts.get(m.channel.topic, 0) + 1
+        assert m.log_time_ns >= 0
+        if m.channel.topic == "/clock":
+            clock_ns.append(m.ros_msg.clock.sec * 10**9 + m.ros_msg.clock.nanosec)
+            assert m.log_time_ns == clock_ns[-1]  # log time is simulated time
+    assert counts["/clock"] == graph["steps"]
+    assert clock_ns == sorted(clock_ns) and len(set(clock_ns)) == len(clock_ns)
+
+
+def test_two_runs_give_identical_payloads(config, straight_dry_run, tmp_path):
+    out, _ = straight_dry_run
+    again = tmp_path / "again"
+    run_graph(config, "straight_dry", "integrated", again, domain_id=domain())
+
+    def payloads(path):
+        per_topic = {}
+        for m in BagReader(path).messages():
+            per_topic.setdefault(m.topic, []).append(m.data)
+        return {k: v for k, v in per_topic.items() if k in STEP_NAMES}
+    assert payloads(out) == payloads(again)
+
+
+def test_any_start_order(config, tmp_path):
+    result, reference = inprocess(config, "split_mu", "integrated")
+    graph = run_graph(config, "split_mu", "integrated", tmp_path / "late", domain_id=domain(),
+                      start_delays_s={"plant": 0.0, "recorder": 0.0,
+                                      "slip_controller": 2.0, "steering_controller": 2.0})
+    assert physics(graph) == physics(reference)
+
+
+def test_killed_slip_controller_falls_back(config, tmp_path):
+    """SIGKILL the slip controller mid-braking: the plant falls back to the driver's torque."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    dom = domain()
+    killed = threading.Event()
+
+    def kill_when_braking(procs):
+        def watch():
+            context = rclpy.Context()
+            rclpy.init(context=context, domain_id=dom)
+            node = rclpy.create_node("kill_watch", context=context)
+            executor = rclpy.executors.SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+
+            def on_clock(msg):
+                if msg.clock.sec >= 1 and not killed.is_set():  # t = 1 s: braking since 0.5 s
+                    os.killpg(procs["slip_controller"].pid, signal.SIGKILL)
+                    killed.set()
+            node.create_subscription(Clock, "/clock", on_clock, QoSProfile(depth=10,
+                                     reliability=ReliabilityPolicy.BEST_EFFORT))
+            deadline = time.monotonic() + 120
+            while not killed.is_set() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.1)
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.shutdown(context=context)
+        threading.Thread(target=watch, daemon=True).start()
+
+    out = tmp_path / "killed"
+    graph = run_graph(config, "straight_dry", "abs", out, domain_id=dom, on_started=kill_when_braking,
+                      expendable=("slip_controller",))
+    assert killed.is_set()
+    fallbacks = graph["fallbacks"]
+    assert fallbacks and fallbacks[0]["controller"] == "slip_controller"
+    assert fallbacks[0]["fallback"] == "driver request" and fallbacks[0]["time_s"] >= 1.0
+    steps = graph["steps"]
+    plant_topics = [n for n in STEP_NAMES if n not in ("/wheel_slip", "/brake_torque", "/diagnostics/slip_target")]
+    for name in plant_topics:
+        assert graph["messages"][name] == steps
+    assert graph["messages"]["/brake_torque"] < steps
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import String
+
+    events = [json.loads(deserialize_message(m.data, String).data)
+              for m in BagReader(out).messages(["/diagnostics/events"])]
+    assert any(e["kind"] == "fallback" for e in events)
+    # conventional braking from then on: the wheels lock and the stop is longer than with ABS
+    _, reference = inprocess(config, "straight_dry", "abs")
+    assert max(graph["max_slip"]) == 1.0
+    assert graph["stopping_distance_m"] > reference["stopping_distance_m"]
