@@ -226,22 +226,29 @@ def build_parser() -> argparse.ArgumentParser:
     config_args(p)
     p.set_defaults(func=cmd_scenarios)
 
-    for name, module, help_text in (
-            ("replay", "abgs_ros.ros.replay_node", "republish a bag with /clock"),
-            ("report", "abgs_ros.io.report", "metrics and PNG figures of a bag or run directory"),
-            ("tune", "abgs_ros.control.tuning", "Ziegler-Nichols / relay tuning of the slip PID"),
-            ("topic", "abgs_ros.ros.topic_tool", "topic list | topic echo TOPIC"),
-            ("bench", "abgs_ros.ros.bench", "performance figures")):
-        p = sub.add_parser(name, help=help_text, add_help=False)
-        p.add_argument("rest", nargs=argparse.REMAINDER)
-        p.set_defaults(func=lambda a, m=module: _forward(m, a.rest))
+    for name, (module, help_text) in FORWARDED.items():
+        sub.add_parser(name, help=help_text, add_help=False)  # listed in --help; main() dispatches
     return parser
 
 
+#: subcommands with parsers of their own: ``abgs NAME ARGS`` is ``MODULE.main(ARGS)``
+FORWARDED = {
+    "replay": ("abgs_ros.ros.replay_node", "republish a bag with /clock"),
+    "report": ("abgs_ros.io.report", "metrics and PNG figures of a bag or run directory"),
+    "tune": ("abgs_ros.control.tuning", "Ziegler-Nichols / relay tuning of the slip PID"),
+    "topic": ("abgs_ros.ros.topic_tool", "topic list | topic echo TOPIC"),
+    "bench": ("abgs_ros.ros.bench", "performance figures"),
+}
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
-    args = parser.parse_args(argv)
+    forwarded = FORWARDED.get(argv[0]) if argv else None
+    args = None if forwarded else parser.parse_args(argv)
     try:
+        if forwarded:
+            return int(_forward(forwarded[0], argv[1:]) or 0)
         return int(args.func(args) or 0)
     except ConfigError as exc:
         print(f"abgs: error: {exc}", file=sys.stderr)

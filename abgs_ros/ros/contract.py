@@ -67,12 +67,22 @@ CONSUMERS = {
 }
 
 
+#: Writer and reader history of every per-step topic: the recorder takes its messages in
+#: batches (recorder.batch_period_s, 20 ms = 20 steps at 1 kHz); 2000 steps of history
+#: leave two seconds of slack, and the recorder's counts prove that nothing was dropped.
+LOCKSTEP_HISTORY_DEPTH = 2000
+
+
 def lockstep_qos():
-    """Reliable, keep-all, volatile: nothing is dropped, a lagging reader back-pressures."""
+    """Reliable, keep-last(2000), volatile.
+
+    Not keep-all: a reader that dies (a killed controller) stays matched until its
+    lease runs out and never acknowledges, and a keep-all writer would then block and
+    fail; keep-last lets the plant carry on with the fallback."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOCKSTEP_HISTORY_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
 def status_qos():

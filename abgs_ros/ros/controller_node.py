@@ -8,6 +8,8 @@ the last values (or defaults) stand in, so one dead controller does not stall th
 from __future__ import annotations
 
 import json
+
+from rclpy.serialization import deserialize_message
 from typing import Callable, Sequence
 
 from . import contract as c
@@ -21,7 +23,7 @@ class ControllerLoop:
                  compute: Callable[[dict], dict], optional: Sequence[str] = (),
                  input_timeout_s: float = 0.5, startup_timeout_s: float = 60.0):
         self.node = node
-        self.inbox = Inbox(node, inputs, status=(c.RUN_STATUS,))
+        self.inbox = Inbox(node, inputs, raw=True, status=(c.RUN_STATUS,))
         qos = c.lockstep_qos()
         self.pubs = {t.name: node.create_publisher(c.message_class(t.type_name), t.name, qos) for t in outputs}
         self.required = [t.name for t in inputs if t.name not in optional]
@@ -34,6 +36,7 @@ class ControllerLoop:
         self.last: dict = {}
         self.finished_steps: int | None = None
         self.steps = 0
+        self.string_type = c.message_class(c.STRING)
 
     def expected_subscribers(self) -> dict[str, int]:
         return {name: len(c.CONSUMERS.get(name, ())) + 1 for name in self.pubs}  # + the recorder
@@ -49,7 +52,7 @@ class ControllerLoop:
         queue = self.inbox.queues[c.RUN_STATUS.name]
         while queue:
             try:
-                status = json.loads(queue.popleft().data)
+                status = json.loads(deserialize_message(queue.popleft(), self.string_type).data)
             except ValueError:
                 continue
             if status.get("state") == "finished":

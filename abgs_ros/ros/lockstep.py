@@ -64,17 +64,22 @@ class Inbox:
         ws.wait(int(timeout_s * 1e9))
 
     def take_step(self, names: Iterable[str], timeout_s: float) -> dict:
-        """One message from each of ``names``; those missing after ``timeout_s`` are absent."""
+        """One message from each of ``names``; those missing after ``timeout_s`` are absent.
+
+        ``names`` in the order their producers publish them: waiting only for the last
+        one still missing saves a wake-up per earlier input (they are sent first, so
+        they are usually here by then; if not, the loop waits for them next)."""
         names = tuple(names)
         deadline = time.monotonic() + timeout_s
         while True:
             self.poll()
-            if all(self.queues[n] for n in names):
+            missing = [n for n in names if not self.queues[n]]
+            if not missing:
                 break
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 break
-            self.wait(min(remaining, 0.25), [n for n in names if not self.queues[n]])
+            self.wait(min(remaining, 0.25), missing[-1:])
         return {n: self.queues[n].popleft() for n in names if self.queues[n]}
 
     def publisher_counts(self) -> dict[str, int]:

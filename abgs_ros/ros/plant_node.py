@@ -18,7 +18,7 @@ from rclpy.duration import Duration
 from ..sim.plant import PlantSession
 from . import contract as c
 from .lockstep import Inbox, ReadyBoard, publishers_matched, subscriptions_matched, wait_until
-from .messages import NS, sensor_messages, wheel_values
+from .messages import NS, scalar_value, sensor_messages, wheel_values
 from .node_main import run_node
 from .node_params import declare_config
 
@@ -49,7 +49,7 @@ class Plant:
         self.pubs = {t.name: node.create_publisher(c.message_class(t.type_name), t.name, qos) for t in PLANT_TOPICS}
         self.events_pub = node.create_publisher(c.message_class(c.STRING), c.EVENTS.name, c.status_qos())
         self.status_pub = node.create_publisher(c.message_class(c.STRING), c.RUN_STATUS.name, c.status_qos())
-        self.inbox = Inbox(node, c.PLANT_INPUTS)
+        self.inbox = Inbox(node, c.PLANT_INPUTS, raw=True)
         self.ready = ReadyBoard(node)
         self.lost: set[str] = set()     # controllers replaced by their fallback
         self.events: list[dict] = []
@@ -108,7 +108,7 @@ class Plant:
                 torque = wheel_values(got[c.BRAKE_TORQUE.name])
             except ValueError as exc:
                 self.event(kind="rejected_command", topic=c.BRAKE_TORQUE.name, reason=str(exc))
-        correction = got[c.STEERING_CORRECTION.name].data if c.STEERING_CORRECTION.name in got else 0.0
+        correction = scalar_value(got[c.STEERING_CORRECTION.name]) if c.STEERING_CORRECTION.name in got else 0.0
         return torque, correction
 
     def run(self) -> int:

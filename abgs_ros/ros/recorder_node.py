@@ -49,8 +49,8 @@ class Recorder:
         self.ready = ReadyBoard(node)
         self.writer = BagWriter(self.out, overwrite=True)
         for topic in c.STEP_TOPICS:
-            self.writer.add_topic(topic.name if topic.name.startswith("/") else "/" + topic.name,
-                                  topic.type_name, qos_profiles_yaml(None))
+            self.writer.add_topic(self.bag_name(topic.name), topic.type_name,
+                                  qos_profiles_yaml(c.LOCKSTEP_HISTORY_DEPTH))
         for topic in (c.EVENTS, c.RUN_STATUS):
             self.writer.add_topic("/" + topic.name, topic.type_name,
                                   qos_profiles_yaml(100, durability="transient_local"))

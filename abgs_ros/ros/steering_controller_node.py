@@ -12,7 +12,7 @@ from ..sim.engine import make_controllers
 from ..sim.scenario import Driver
 from . import contract as c
 from .controller_node import ControllerLoop
-from .messages import scalar, twist_tuple, wheel_values
+from .messages import scalar, scalar_value, twist_tuple, wheel_values
 from .node_main import run_node
 from .node_params import declare_config
 
@@ -29,7 +29,7 @@ def build(node) -> ControllerLoop:
     def compute(got: dict) -> dict:
         slip = wheel_values(got[c.WHEEL_SLIP.name]) if c.WHEEL_SLIP.name in got else ZERO4
         torque = wheel_values(got[c.BRAKE_TORQUE.name]) if c.BRAKE_TORQUE.name in got else ZERO4
-        correction = controller.step(twist_tuple(got[c.TWIST_TOPIC.name]), got[c.STEERING_ANGLE.name].data,
+        correction = controller.step(twist_tuple(got[c.TWIST_TOPIC.name]), scalar_value(got[c.STEERING_ANGLE.name]),
                                      slip, torque)
         return {c.STEERING_CORRECTION.name: scalar(correction)}
 

@@ -1,0 +1,113 @@
+"""CDR (XCDR1, little endian) for the lockstep's few fixed message shapes.
+
+The lockstep publishes and takes serialized bytes: building rclpy message objects and
+converting them costs more per step than the physics does.  These encoders produce
+exactly the layout rosidl's typesupport does (test/test_cdr.py decodes them with
+rclpy and mcap-ros2-support, and decodes rclpy's bytes with them); padding is zero.
+
+Layouts (offsets from the end of the 4-byte encapsulation header)::
+
+    Float64MultiArray  u32 n_dim, {string label, u32 size, u32 stride} * n_dim,
+                       u32 data_offset, u32 n, [pad to 8], f64 * n
+    Float64            f64                     (the body starts 8-aligned)
+    Time               i32 sec, u32 nanosec
+    Header             Time stamp, string frame_id
+    Twist/Accel        Header, [pad to 8], f64 * 6
+    Pose               Header, [pad to 8], f64 * 7 (position xyz, orientation xyzw)
+    Clock              Time clock
+"""
+from __future__ import annotations
+
+import struct
+
+HEADER = b"\x00\x01\x00\x00"  # CDR_LE, options 0
+_U32 = struct.Struct("<I")
+_TIME = struct.Struct("<iI")
+NS = 1_000_000_000
+
+
+def _pad(buffer: bytearray, alignment: int) -> None:
+    body = len(buffer) - 4
+    buffer.extend(b"\x00" * (-body % alignment))
+
+
+def _string(buffer: bytearray, text: str) -> None:
+    data = text.encode() + b"\x00"
+    _pad(buffer, 4)
+    buffer.extend(_U32.pack(len(data)))
+    buffer.extend(data)
+
+
+def encode_array(values, label: str = "wheel") -> bytes:
+    n = len(values)
+    out = bytearray(HEADER)
+    out.extend(_U32.pack(1))
+    _string(out, label)
+    _pad(out, 4)
+    out.extend(struct.pack("<III", n, n, 0))  # size, stride, data_offset
+    out.extend(_U32.pack(n))
+    _pad(out, 8)
+    out.extend(struct.pack(f"<{n}d", *values))
+    return bytes(out)
+
+
+def decode_array(data: bytes) -> list[float]:
+    """The data of a Float64MultiArray (any layout)."""
+    pos = 4
+    (n_dim,) = _U32.unpack_from(data, pos)
+    pos += 4
+    for _ in range(n_dim):
+        pos += -(pos - 4) % 4
+        (length,) = _U32.unpack_from(data, pos)
+        pos += 4 + length
+        pos += -(pos - 4) % 4
+        pos += 8  # size, stride
+    pos += -(pos - 4) % 4
+    pos += 4  # data_offset
+    (n,) = _U32.unpack_from(data, pos)
+    pos += 4
+    pos += -(pos - 4) % 8
+    return list(struct.unpack_from(f"<{n}d", data, pos))
+
+
+def encode_float64(value: float) -> bytes:
+    return HEADER + struct.pack("<d", value)
+
+
+def decode_float64(data: bytes) -> float:
+    return struct.unpack_from("<d", data, 4)[0]
+
+
+def _time(stamp_ns: int) -> bytes:
+    return _TIME.pack(stamp_ns // NS, stamp_ns % NS)
+
+
+def _stamped(stamp_ns: int, frame_id: str, values) -> bytes:
+    out = bytearray(HEADER)
+    out.extend(_time(stamp_ns))
+    _string(out, frame_id)
+    _pad(out, 8)
+    out.extend(struct.pack(f"<{len(values)}d", *values))
+    return bytes(out)
+
+
+def encode_twist(stamp_ns: int, frame_id: str, linear, angular) -> bytes:
+    """geometry_msgs/TwistStamped (AccelStamped has the same layout)."""
+    return _stamped(stamp_ns, frame_id, (*linear, *angular))
+
+
+def encode_pose(stamp_ns: int, frame_id: str, position, orientation) -> bytes:
+    return _stamped(stamp_ns, frame_id, (*position, *orientation))
+
+
+def decode_stamped(data: bytes, count: int) -> tuple[int, list[float]]:
+    """(stamp in ns, the ``count`` float64 after the header) of a Twist/Accel/PoseStamped."""
+    sec, nanosec = _TIME.unpack_from(data, 4)
+    (length,) = _U32.unpack_from(data, 12)
+    pos = 16 + length
+    pos += -(pos - 4) % 8
+    return sec * NS + nanosec, list(struct.unpack_from(f"<{count}d", data, pos))
+
+
+def encode_clock(stamp_ns: int) -> bytes:
+    return HEADER + _time(stamp_ns)
