@@ -1,0 +1,457 @@
+"""Raw rclpy round trip between two processes (ping-pong).
+
+:func:`measure_ping_pong` starts an echo node in a second process (this
+interpreter, ``python -m abgs_ros.ros.bench_pingpong --echo``), sends a
+``std_msgs/Float64MultiArray`` (four wheels, one labelled dimension, as the
+lockstep topics carry) on reliable QoS, waits for the echo, and repeats; it
+returns the median and 90th percentile round trip in microseconds.
+
+Both processes use the same *strategy* for waiting on the next message:
+
+============== ==============================================================
+``single``     ``SingleThreadedExecutor.spin_once(timeout_sec=T)`` loop
+``events``     ``rclpy.experimental.EventsExecutor.spin_once(timeout_sec=T)``
+``spin_once``  ``rclpy.spin_once(node, executor=..., timeout_sec=T)``: adds and
+               removes the node on every call, as ``rclpy.spin_once(node)`` does
+``single_nb``  ``SingleThreadedExecutor.spin_once(timeout_sec=0)`` busy loop
+``events_nb``  ``EventsExecutor.spin_once(timeout_sec=0)`` busy loop
+``waitset``    one reused rcl wait set, ``wait()`` then ``take_message``
+               directly (no executor, no callback, no Python generator)
+``poll``       ``take_message`` in a busy loop, no wait at all (burns a core
+               per process: only meaningful with fewer processes than cores)
+``hybrid``     ``poll`` for up to HYBRID_SPIN_US, then ``waitset``
+============== ==============================================================
+
+``raw=True`` makes both sides take and (the echo) republish the serialized
+bytes instead of Python message objects.
+
+``python -m abgs_ros.ros.bench_pingpong [--samples N] [--strategy S,S,...|all]``
+prints a table of all of them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Optional
+
+STRATEGIES = ('single', 'events', 'spin_once', 'single_nb', 'events_nb', 'waitset', 'poll',
+              'hybrid')
+#: how long ``hybrid`` polls before it blocks in the wait set
+HYBRID_SPIN_US = 300
+EXECUTORS = {'single': 'single', 'events': 'events'}
+
+#: CPU placement of the two processes: None (the scheduler's choice), 'same'
+#: (both on the first allowed CPU) or 'split' (this on the first, echo on the second)
+PIN_MODES = ('same', 'split')
+
+_SPIN_TIMEOUT_S = 0.5
+_MATCH_TIMEOUT_S = 20.0
+
+
+def _qos():
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def _message(seq: float = 0.0):
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label='wheel', size=4, stride=4)]
+    msg.data = [seq, 1.0, 2.0, 3.0]
+    return msg
+
+
+class _Waiter:
+    """Blocks until the next message on one subscription arrives, one strategy."""
+
+    def __init__(self, strategy: str, node, msg_type, topic: str, raw: bool):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+        if strategy not in STRATEGIES:
+            raise ValueError(f'unknown strategy {strategy!r}; one of {", ".join(STRATEGIES)}')
+        self.strategy = strategy
+        self._got = None
+        self._node = node
+        self._rclpy = rclpy
+        context = node.context
+        self.sub = node.create_subscription(msg_type, topic, self._callback, _qos(), raw=raw)
+        self._executor = None
+        if strategy in ('single', 'single_nb', 'spin_once'):
+            self._executor = SingleThreadedExecutor(context=context)
+        elif strategy in ('events', 'events_nb'):
+            from rclpy.experimental import EventsExecutor
+            self._executor = EventsExecutor(context=context)
+        if strategy in ('single', 'single_nb', 'events', 'events_nb'):
+            self._executor.add_node(node)
+        self._ws = None
+        if strategy in ('waitset', 'hybrid'):
+            self._ws = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, context.handle)
+        self._handle = self.sub.handle
+        self._type = msg_type
+        self._raw = raw
+
+    def _callback(self, msg):
+        self._got = msg
+
+    def next(self, deadline: float):
+        """The next message (object or bytes); TimeoutError after ``deadline``."""
+        s = self.strategy
+        if s in ('single', 'events'):
+            ex = self._executor
+            while self._got is None:
+                ex.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
+                if time.monotonic() > deadline:
+                    raise TimeoutError('no reply')
+        elif s in ('single_nb', 'events_nb'):
+            ex = self._executor
+            n = 0
+            while self._got is None:
+                ex.spin_once(timeout_sec=0.0)
+                n += 1
+                if not n & 0x3ff and time.monotonic() > deadline:
+                    raise TimeoutError('no reply')
+        elif s == 'spin_once':
+            spin_once, node, ex = self._rclpy.spin_once, self._node, self._executor
+            while self._got is None:
+                spin_once(node, executor=ex, timeout_sec=_SPIN_TIMEOUT_S)
+                if time.monotonic() > deadline:
+                    raise TimeoutError('no reply')
+        elif s == 'waitset':
+            ws, handle, typ, raw = self._ws, self._handle, self._type, self._raw
+            timeout_ns = int(_SPIN_TIMEOUT_S * 1e9)
+            while True:
+                taken = handle.take_message(typ, raw)
+                if taken is not None:
+                    return taken[0]
+                ws.clear_entities()
+                ws.add_subscription(handle)
+                ws.wait(timeout_ns)
+                if time.monotonic() > deadline:
+                    raise TimeoutError('no reply')
+        elif s == 'hybrid':
+            ws, handle, typ, raw = self._ws, self._handle, self._type, self._raw
+            timeout_ns = int(_SPIN_TIMEOUT_S * 1e9)
+            perf = time.perf_counter_ns
+            spin_until = perf() + HYBRID_SPIN_US * 1000
+            while True:
+                taken = handle.take_message(typ, raw)
+                if taken is not None:
+                    return taken[0]
+                if perf() < spin_until:
+                    continue
+                ws.clear_entities()
+                ws.add_subscription(handle)
+                ws.wait(timeout_ns)
+                if time.monotonic() > deadline:
+                    raise TimeoutError('no reply')
+        else:  # poll
+            handle, typ, raw = self._handle, self._type, self._raw
+            n = 0
+            while True:
+                taken = handle.take_message(typ, raw)
+                if taken is not None:
+                    return taken[0]
+                n += 1
+                if not n & 0xfff and time.monotonic() > deadline:
+                    raise TimeoutError('no reply')
+        got, self._got = self._got, None
+        return got
+
+    def close(self):
+        if self._executor is not None:
+            try:
+                self._executor.shutdown()
+            except Exception:  # noqa: BLE001 - best effort at teardown
+                pass
+
+
+def _init_context(domain_id: Optional[int] = None):
+    import rclpy
+    from rclpy.context import Context
+    from .env import ensure_localhost_discovery
+    ensure_localhost_discovery()
+    context = Context()
+    kwargs = {} if domain_id is None else {'domain_id': int(domain_id)}
+    rclpy.init(args=None, context=context, signal_handler_options=_no_signals(), **kwargs)
+    return context
+
+
+def _no_signals():
+    from rclpy.signals import SignalHandlerOptions
+    return SignalHandlerOptions.NO
+
+
+def _wait_matched(pub, sub, deadline: float, what: str):
+    while pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
+        if time.monotonic() > deadline:
+            raise TimeoutError(f'{what}: publisher/subscription not matched')
+        time.sleep(0.005)
+
+
+def _percentile(sorted_values, q: float) -> float:
+    if not sorted_values:
+        return float('nan')
+    k = (len(sorted_values) - 1) * q
+    lo = int(k)
+    hi = min(lo + 1, len(sorted_values) - 1)
+    return sorted_values[lo] + (sorted_values[hi] - sorted_values[lo]) * (k - lo)
+
+
+def measure_ping_pong(samples: int = 2000, executor: str = 'events', *,
+                      strategy: Optional[str] = None, raw: bool = False,
+                      warmup: int = 200, domain_id: Optional[int] = None,
+                      timeout_s: float = 60.0, pin: Optional[str] = None) -> dict:
+    """Median round trip of a Float64MultiArray between this and an echo process.
+
+    ``executor`` is 'events' (rclpy.experimental.EventsExecutor) or 'single'
+    (SingleThreadedExecutor); ``strategy`` overrides it with any of
+    :data:`STRATEGIES`. Both processes use the same strategy. ``domain_id``
+    None keeps ROS_DOMAIN_ID as inherited. The first ``warmup`` round trips
+    (and the matching) are not counted. ``pin`` (see :data:`PIN_MODES`) pins
+    both processes to CPUs for the measurement (this process's affinity is
+    restored afterwards).
+
+    Returns a dict with ``median_us``, ``p90_us``, ``mean_us``, ``min_us``,
+    ``max_us``, ``samples``, ``strategy``, ``raw``, and the CPU seconds that the
+    measuring process used per round trip (``cpu_us_per_rt``).
+    """
+    if strategy is None:
+        if executor not in EXECUTORS:
+            raise ValueError(f"executor must be 'events' or 'single', got {executor!r}")
+        strategy = EXECUTORS[executor]
+    if strategy not in STRATEGIES:
+        raise ValueError(f'unknown strategy {strategy!r}; one of {", ".join(STRATEGIES)}')
+    samples = int(samples)
+    if samples < 1:
+        raise ValueError('samples must be >= 1')
+
+    from std_msgs.msg import Float64MultiArray
+    from .env import node_command, node_environment
+
+    if pin is not None and pin not in PIN_MODES:
+        raise ValueError(f'pin must be None or one of {PIN_MODES}, got {pin!r}')
+    old_affinity = os.sched_getaffinity(0) if pin else None
+    my_cpus = echo_cpus = None
+    if pin:
+        allowed = sorted(old_affinity)
+        my_cpus = {allowed[0]}
+        echo_cpus = {allowed[0]} if pin == 'same' or len(allowed) < 2 else {allowed[1]}
+
+    tag = f'{os.getpid()}_{time.monotonic_ns() % 1_000_000}'
+    ping, pong = f'/abgs_bench/ping_{tag}', f'/abgs_bench/pong_{tag}'
+    cmd = node_command('abgs_ros.ros.bench_pingpong',
+                       ['--echo', '--strategy', strategy, '--ping', ping, '--pong', pong]
+                       + (['--raw'] if raw else [])
+                       + (['--cpus', ','.join(map(str, sorted(echo_cpus)))] if echo_cpus else []))
+    env = node_environment(domain_id)
+    env.setdefault('PYTHONPATH', '')
+    # the echo must import this package even when it is not installed
+    pkg_root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (pkg_root, env['PYTHONPATH']) if p)
+
+    echo_err = tempfile.TemporaryFile()
+    echo = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, stderr=echo_err,
+                            start_new_session=True)
+    context = None
+    node = None
+    waiter = None
+    try:
+        if my_cpus:
+            os.sched_setaffinity(0, my_cpus)
+        context = _init_context(domain_id)
+        import rclpy
+        node = rclpy.create_node(f'abgs_bench_ping_{tag}', context=context,
+                                 enable_rosout=False, start_parameter_services=False)
+        pub = node.create_publisher(Float64MultiArray, ping, _qos())
+        waiter = _Waiter(strategy, node, Float64MultiArray, pong, raw)
+        t_end = time.monotonic() + timeout_s
+        _wait_matched(pub, waiter.sub, min(t_end, time.monotonic() + _MATCH_TIMEOUT_S),
+                      'ping-pong')
+        msg = _message()
+        # the echo's own matching may lag ours: resend until the first reply
+        while True:
+            if echo.poll() is not None:
+                echo_err.seek(0)
+                raise RuntimeError('echo process exited: ' +
+                                   echo_err.read().decode(errors='replace')[-2000:])
+            pub.publish(msg)
+            try:
+                waiter.next(time.monotonic() + 0.2)
+                break
+            except TimeoutError:
+                if time.monotonic() > t_end:
+                    raise TimeoutError('echo never answered') from None
+        _drain(waiter)
+        times = []
+        perf = time.perf_counter_ns
+        cpu0 = time.process_time()
+        total = warmup + samples
+        for i in range(total):
+            if i == warmup:
+                cpu0 = time.process_time()
+            msg.data[0] = float(i)
+            t0 = perf()
+            pub.publish(msg)
+            reply = waiter.next(t_end)
+            t1 = perf()
+            if i >= warmup:
+                times.append((t1 - t0) / 1000.0)
+            if not raw and reply.data[0] != float(i):
+                raise RuntimeError(f'out of step: sent {i}, got {reply.data[0]}')
+        cpu = time.process_time() - cpu0
+    finally:
+        if waiter is not None:
+            waiter.close()
+        if node is not None:
+            node.destroy_node()
+        if context is not None:
+            import rclpy
+            try:
+                rclpy.shutdown(context=context)
+            except Exception:  # noqa: BLE001
+                pass
+        _stop(echo)
+        echo_err.close()
+        if old_affinity:
+            os.sched_setaffinity(0, old_affinity)
+    times.sort()
+    return {
+        'strategy': strategy,
+        'executor': strategy if strategy in ('single', 'events') else None,
+        'raw': bool(raw),
+        'samples': len(times),
+        'median_us': statistics.median(times),
+        'p90_us': _percentile(times, 0.9),
+        'mean_us': statistics.fmean(times),
+        'min_us': times[0],
+        'max_us': times[-1],
+        'cpu_us_per_rt': cpu / samples * 1e6,
+        'pin': pin,
+    }
+
+
+def _parse_cpus(text):
+    return {int(c) for c in text.split(',')} if text else None
+
+
+def _drain(waiter, quiet_s: float = 0.05):
+    """Swallow replies to the resent first pings."""
+    while True:
+        try:
+            waiter.next(time.monotonic() + quiet_s)
+        except TimeoutError:
+            return
+
+
+def _stop(proc: subprocess.Popen, grace_s: float = 3.0):
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+        try:
+            proc.wait(grace_s)
+        except subprocess.TimeoutExpired:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.wait()
+
+
+def _echo_main(strategy: str, ping: str, pong: str, raw: bool, cpus=None) -> int:
+    """Child side: republish every ping on pong until SIGTERM/SIGINT or the parent dies."""
+    from std_msgs.msg import Float64MultiArray
+    import rclpy
+
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+    parent = os.getppid()
+    if cpus:
+        os.sched_setaffinity(0, cpus)
+    context = _init_context()
+    node = rclpy.create_node(f'abgs_bench_echo_{os.getpid()}', context=context,
+                             enable_rosout=False, start_parameter_services=False)
+    pub = node.create_publisher(Float64MultiArray, pong, _qos())
+    waiter = _Waiter(strategy, node, Float64MultiArray, ping, raw)
+    try:
+        while not stop and os.getppid() == parent:
+            try:
+                msg = waiter.next(time.monotonic() + 1.0)
+            except TimeoutError:
+                continue
+            pub.publish(msg)
+    finally:
+        waiter.close()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    return 0
+
+
+def _table(results) -> str:
+    lines = [f'{"strategy":<10} {"raw":<5} {"pin":<5} {"median_us":>10} {"p90_us":>9}'
+             f' {"min_us":>8} {"cpu_us/rt":>10}']
+    for r in results:
+        lines.append(f'{r["strategy"]:<10} {str(r["raw"]):<5} {str(r["pin"] or "-"):<5}'
+                     f' {r["median_us"]:>10.1f} {r["p90_us"]:>9.1f} {r["min_us"]:>8.1f}'
+                     f' {r["cpu_us_per_rt"]:>10.1f}')
+    return '\n'.join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog='python -m abgs_ros.ros.bench_pingpong',
+                                     description='rclpy round trip between two processes')
+    parser.add_argument('--samples', type=int, default=2000)
+    parser.add_argument('--warmup', type=int, default=200)
+    parser.add_argument('--strategy', default='single,events',
+                        help=f'comma list of {",".join(STRATEGIES)} or "all"')
+    parser.add_argument('--raw', action='store_true', help='serialized bytes on both sides')
+    parser.add_argument('--both', action='store_true', help='typed and raw for each strategy')
+    parser.add_argument('--repeat', type=int, default=1)
+    parser.add_argument('--domain-id', type=int, default=None)
+    parser.add_argument('--json', action='store_true')
+    parser.add_argument('--pin', choices=PIN_MODES, default=None,
+                        help='same: both processes on CPU 0; split: this on 0, echo on 1')
+    # child mode
+    parser.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
+    parser.add_argument('--ping', help=argparse.SUPPRESS)
+    parser.add_argument('--pong', help=argparse.SUPPRESS)
+    parser.add_argument('--cpus', help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.echo:
+        return _echo_main(args.strategy, args.ping, args.pong, args.raw,
+                          _parse_cpus(args.cpus))
+    names = STRATEGIES if args.strategy == 'all' else tuple(args.strategy.split(','))
+    raws = (False, True) if args.both else (args.raw,)
+    results = []
+    for _ in range(args.repeat):
+        for name in names:
+            for raw in raws:
+                results.append(measure_ping_pong(args.samples, strategy=name, raw=raw,
+                                                 warmup=args.warmup, domain_id=args.domain_id,
+                                                 pin=args.pin))
+                if not args.json:
+                    print(_table(results[-1:]).splitlines()[-1], flush=True)
+    if args.json:
+        import json
+        print(json.dumps(results, indent=2))
+    else:
+        print(_table(results))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
