@@ -25,7 +25,7 @@ from abgs_ros.sim.metrics import compute_metrics
 NOT_PHYSICS = {"engine", "wall_time_s", "real_time_factor", "messages", "fallbacks", "events",
                "missing_messages", "logs", "median_step_us"}
 STEP_NAMES = ["/" + t.name.lstrip("/") for t in STEP_TOPICS]
-_DOMAINS = iter(range(100 + os.getpid() % 50 * 2, 232))
+_DOMAINS = iter(range(100 + os.getpid() % 40 * 2, 200))  # conftest: 1..100, replay: 200..229
 
 
 def domain() -> int:
@@ -126,6 +126,9 @@ def test_killed_slip_controller_falls_back(config, tmp_path):
 
     def kill_when_braking(procs):
         def watch():
+            from abgs_ros.ros.env import ensure_localhost_discovery
+
+            ensure_localhost_discovery()  # the graph's discovery range
             context = rclpy.Context()
             rclpy.init(context=context, domain_id=dom)
             node = rclpy.create_node("kill_watch", context=context)

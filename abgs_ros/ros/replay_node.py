@@ -1,0 +1,175 @@
+"""replay: republish a bag's recorded bytes on their topics, with /clock, paced by
+simulated time.
+
+    abgs replay BAG [--rate R] [--loop] [--topics T ...] [--wait-for-subscribers N]
+    ros2 run abgs_ros replay --ros-args -p bag:=PATH -p rate:=1.0 [-p loop:=true]
+
+Every message goes out on its topic with its recorded type and QoS, as the recorded
+bytes (no decode, no re-encode), in file order.  ``rate`` 1 is real time, 2 twice as
+fast, 0 as fast as possible: then the reliable topics are published keep-all, so
+DDS flow control holds the replay back to what a keep-all subscriber takes, and
+nothing is overwritten while order is kept.
+A bag without /clock gets one synthesized from the log times.  A truncated bag
+(the recorder was killed) replays what is readable and says what was missing.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import yaml
+
+from ..io.bag import BagError, BagReader
+from .contract import CLOCK, message_class
+from .env import ensure_localhost_discovery
+
+def qos_from_profile(text: str):
+    """An rclpy QoSProfile from a bag's offered_qos_profiles (the first one)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    profile = {}
+    try:
+        profiles = yaml.safe_load(text) if text else None
+        if isinstance(profiles, list) and profiles:
+            profile = profiles[0]
+    except yaml.YAMLError:
+        pass
+    history = HistoryPolicy.KEEP_ALL if str(profile.get("history", "")).lower() in ("keep_all", "2") \
+        else HistoryPolicy.KEEP_LAST
+    depth = int(profile.get("depth", 10) or 10)
+    reliability = ReliabilityPolicy.BEST_EFFORT if str(profile.get("reliability", "")).lower() in (
+        "best_effort", "2") else ReliabilityPolicy.RELIABLE
+    durability = DurabilityPolicy.TRANSIENT_LOCAL if str(profile.get("durability", "")).lower() in (
+        "transient_local", "1") else DurabilityPolicy.VOLATILE
+    return QoSProfile(history=history, depth=depth, reliability=reliability, durability=durability)
+
+
+def replay(node, bag: str, rate: float, loop: bool, topics: list[str] | None, log=print,
+           discovery_s: float = 1.0, wait_for_subscribers: int = 0, wait_timeout_s: float = 30.0) -> int:
+    from rclpy.duration import Duration
+    from rclpy.qos import HistoryPolicy, ReliabilityPolicy
+
+    from . import cdr
+
+    reader = BagReader(bag)
+    info = reader.topics()
+    selected = {t: i for t, i in info.items() if not topics or t in topics}
+    if topics:
+        unknown = sorted(set(topics) - set(info))
+        if unknown:
+            log(f"replay: not in the bag: {', '.join(unknown)} (it has {', '.join(sorted(info))})")
+            return 2
+    def qos(profile: str):
+        q = qos_from_profile(profile)
+        if rate == 0 and q.reliability == ReliabilityPolicy.RELIABLE:
+            q.history = HistoryPolicy.KEEP_ALL
+        return q
+    pubs = {t: node.create_publisher(message_class(i.type_name), t, qos(i.offered_qos_profiles))
+            for t, i in selected.items()}
+    synthesize_clock = "/clock" not in info
+    clock_pub = node.create_publisher(message_class(CLOCK), "/clock", qos_from_profile("")) \
+        if synthesize_clock else None
+    time.sleep(discovery_s)  # let subscribers that already run match the new publishers
+    if wait_for_subscribers > 0:
+        deadline = time.monotonic() + wait_timeout_s
+        while any(p.get_subscription_count() < wait_for_subscribers for p in pubs.values()):
+            if time.monotonic() > deadline:
+                short = sorted(t for t, p in pubs.items() if p.get_subscription_count() < wait_for_subscribers)
+                log(f"replay: error: after {wait_timeout_s:g} s, fewer than {wait_for_subscribers} "
+                    f"subscribers on {', '.join(short)}")
+                return 1
+            time.sleep(0.01)
+    total = 0
+    while True:
+        start_wall = time.monotonic()
+        first_ns = None
+        last_clock = None
+        sent = 0
+        for message in reader.messages(list(selected)):
+            if first_ns is None:
+                first_ns = message.log_time_ns
+            if rate > 0:
+                due = start_wall + (message.log_time_ns - first_ns) / 1e9 / rate
+                delay = due - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+            if clock_pub is not None and message.log_time_ns != last_clock:
+                clock_pub.publish(cdr.encode_clock(message.log_time_ns))
+                last_clock = message.log_time_ns
+            pubs[message.topic].publish(message.data)
+            sent += 1
+        for pub in pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=10))
+        total += sent
+        log(f"replay: {sent} messages on {len(pubs)} topics in {time.monotonic() - start_wall:.3f} s "
+            f"(rate {rate:g}{', synthesized /clock' if synthesize_clock else ''})")
+        for problem in reader.problems:
+            log(f"replay: the bag is incomplete: {problem}")
+        if not loop:
+            return 0
+        reader = BagReader(bag)
+
+
+def _ros_main(argv: list[str]) -> int:
+    from .node_main import run_node
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    def body(node):
+        bag = node.declare_parameter("bag", "", ParameterDescriptor(description="bag directory or .mcap")).value
+        rate = node.declare_parameter("rate", 1.0, ParameterDescriptor(
+            description="speed-up over simulated time; 0 = as fast as possible")).value
+        loop = node.declare_parameter("loop", False).value
+        if not bag:
+            print("replay: error: bag: required (-p bag:=PATH)", file=sys.stderr)
+            return 2
+        return _checked(lambda: replay(node, bag, float(rate), bool(loop), None, log=node.get_logger().info))
+    return run_node("replay", body, argv)
+
+
+def _checked(call) -> int:
+    try:
+        return call()
+    except BagError as exc:
+        print(f"replay: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if "--ros-args" in argv:
+        return _ros_main(argv)
+    parser = argparse.ArgumentParser(prog="abgs replay", description="republish a bag with /clock")
+    parser.add_argument("bag", help="bag directory (or its .mcap file)")
+    parser.add_argument("--rate", type=float, default=1.0, help="1 = real time; 0 = as fast as possible")
+    parser.add_argument("--loop", action="store_true")
+    parser.add_argument("--topics", nargs="+", metavar="TOPIC")
+    parser.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                        help="start only when every topic has N subscribers (default: after 1 s of discovery)")
+    args = parser.parse_args(argv)
+    if args.rate < 0:
+        parser.error("--rate must be >= 0")
+    try:
+        BagReader(args.bag)
+    except BagError as exc:
+        print(f"abgs: error: {exc}", file=sys.stderr)
+        return 2
+    ensure_localhost_discovery()
+    import rclpy
+
+    rclpy.init()
+    node = rclpy.create_node("replay")
+    try:
+        return _checked(lambda: replay(node, args.bag, args.rate, args.loop, args.topics,
+                                       log=lambda text: print(text, file=sys.stderr),
+                                       wait_for_subscribers=args.wait_for_subscribers))
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

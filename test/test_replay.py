@@ -1,0 +1,142 @@
+"""Replay: every recorded message back on the wire, in order, byte-identical, with /clock."""
+import os
+import re
+import shutil
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from abgs_ros.io.bag import BagReader
+from abgs_ros.model.params import load_config
+from abgs_ros.ros.launcher import run_graph
+
+DOMAIN = 200 + os.getpid() % 15  # 200..214, the listener +15: 215..229 (conftest: 1..100, graph: 100..199)
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory):
+    out = tmp_path_factory.mktemp("replay") / "straight_dry"
+    run_graph(load_config(), "straight_dry", "abs", out, domain_id=DOMAIN)
+    return out
+
+
+def replay_process(args, domain):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    return subprocess.Popen([sys.executable, "-m", "abgs_ros.ros.replay_node", *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+class Listener:
+    """Raw subscriptions on every topic of the bag, in this process."""
+
+    def __init__(self, topics, domain):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        from abgs_ros.ros.contract import message_class
+        from abgs_ros.ros.replay_node import qos_from_profile
+
+        from abgs_ros.ros.env import ensure_localhost_discovery
+
+        ensure_localhost_discovery()  # the same discovery range as the replay process
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("replay_listener", context=self.context)
+        self.received = []
+        self.lock = threading.Lock()
+        from rclpy.qos import HistoryPolicy
+
+        for name, info in topics.items():
+            qos = qos_from_profile(info.offered_qos_profiles)
+            qos.history = HistoryPolicy.KEEP_ALL  # a subscriber that wants every message
+            self.node.create_subscription(message_class(info.type_name), name,
+                                          lambda data, n=name: self._got(n, data), qos, raw=True)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.running = True
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _got(self, topic, data):
+        with self.lock:
+            self.received.append((topic, bytes(data)))
+
+    def _spin(self):
+        while self.running:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        import rclpy
+
+        self.running = False
+        self.thread.join(timeout=5)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def run_replay(args, timeout=120):
+    proc = replay_process(args, DOMAIN + 15)
+    try:
+        _, err = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, 9)
+    return proc.returncode, err
+
+
+def test_rate_zero_delivers_everything_in_order(bag):
+    reader = BagReader(bag)
+    expected = [(m.topic, m.data) for m in reader.messages()]
+    listener = Listener(reader.topics(), DOMAIN + 15)
+    try:
+        time.sleep(0.5)
+        code, err = run_replay([str(bag), "--rate", "0", "--wait-for-subscribers", "1"])
+        assert code == 0, err
+        deadline = time.monotonic() + 30
+        while len(listener.received) < len(expected) and time.monotonic() < deadline:
+            time.sleep(0.1)
+    finally:
+        listener.close()
+    got = listener.received
+    counts = {}
+    for t, _ in got:
+        counts[t] = counts.get(t, 0) + 1
+    assert counts == {t: n for t, n in reader.message_counts().items() if n}
+    for topic in reader.topics():
+        assert [d for t, d in got if t == topic] == [d for t, d in expected if t == topic], topic
+    from rosgraph_msgs.msg import Clock
+    from rclpy.serialization import deserialize_message
+
+    clock = [deserialize_message(d, Clock).clock for t, d in got if t == "/clock"]
+    ns = [c.sec * 10**9 + c.nanosec for c in clock]
+    assert len(ns) == reader.message_counts()["/clock"] and all(b > a for a, b in zip(ns, ns[1:]))
+
+
+def test_rate_one_is_real_time(bag):
+    code, err = run_replay([str(bag), "--rate", "1"])
+    assert code == 0, err
+    seconds = float(re.search(r"messages on \d+ topics in ([0-9.]+) s", err).group(1))
+    sim = BagReader(bag).message_counts()["/clock"] * 0.001
+    assert abs(seconds - sim) / sim < 0.10
+
+
+def test_truncated_bag_replays_what_is_readable(bag, tmp_path):
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    source = next(bag.glob("*.mcap"))
+    data = source.read_bytes()
+    (cut / source.name).write_bytes(data[: int(len(data) * 0.6)])
+    readable = sum(1 for _ in BagReader(cut).messages())
+    assert 0 < readable < sum(BagReader(bag).message_counts().values())
+    code, err = run_replay([str(cut), "--rate", "0"])
+    assert code == 0, err
+    assert f"replay: {readable} messages" in err and "incomplete" in err
+
+
+def test_missing_bag_is_bad_input(tmp_path):
+    code, err = run_replay([str(tmp_path / "nothing"), "--rate", "0"])
+    assert code == 2 and "error" in err and "Traceback" not in err
