@@ -89,8 +89,14 @@ def run_one(config, scenario: str, mode: str, engine: str, out: Path | None, pro
     metrics["fallbacks"] = result.fallbacks
     metrics["messages"] = {}
     if out is not None:
+        import yaml
+
+        from .model.params import parameter_file
+
         out.mkdir(parents=True, exist_ok=True)
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        params = parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
+        (out / "parameters.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
         if write_series:
             result.series.write_csv(out / "timeseries.csv")
     return metrics

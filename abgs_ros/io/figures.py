@@ -379,7 +379,6 @@ def intended_path(run: RunData) -> np.ndarray | None:
         return None
     a = run.a
     i0 = run.onset_index
-    speed = run.speed
     k_us = run.metrics.get("understeer_gradient_s2pm")
     if k_us is None:
         k_us = 0.0
@@ -387,14 +386,9 @@ def intended_path(run: RunData) -> np.ndarray | None:
             from ..sim.scenario import Driver
 
             k_us = Driver.for_scenario(run.config, run.scenario).understeer_gradient
-    xy = np.stack([a["x_m"], a["y_m"]], axis=1)[i0:]
-    ds = np.hypot(*np.diff(xy, axis=0).T)
-    course0 = a["yaw_rad"][i0] + math.atan2(a["vy_mps"][i0], a["vx_mps"][i0])
-    kappa = a["steer_driver_rad"][i0:] / (run.config.vehicle.wheelbase_m + k_us * speed[i0:] ** 2)
-    heading = course0 + np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * ds)])
-    mid = 0.5 * (heading[1:] + heading[:-1])
-    steps = np.stack([np.cos(mid) * ds, np.sin(mid) * ds], axis=1)
-    return xy[0] + np.concatenate([[[0.0, 0.0]], np.cumsum(steps, axis=0)])
+    from ..sim.metrics import intended_path as metrics_intended_path
+
+    return metrics_intended_path(a, i0, run.config.vehicle.wheelbase_m, k_us)[0]
 
 
 def _deviation(xy: np.ndarray, path: np.ndarray) -> np.ndarray:

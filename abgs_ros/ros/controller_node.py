@@ -1,9 +1,11 @@
 """The loop both controller nodes share: wait for one message of step k on each input,
 compute, publish one message on each output, until the plant reports the run finished.
 
-Inputs marked optional (the steering controller's slip-controller inputs) are waited
-for at most ``input_timeout_s`` once; after that their producer counts as lost and
-the last values (or defaults) stand in, so one dead controller does not stall the other.
+Inputs marked delayed (the steering controller's slip-controller inputs) are read one
+step late: at step k the (k-1)-th message, none at step 0 (see sim/engine.py), so
+both controllers compute in parallel.  They are waited for at most
+``input_timeout_s``; after that their producer counts as lost and the last values
+(or defaults) stand in, so one dead controller does not stall the other.
 """
 from __future__ import annotations
 
@@ -20,14 +22,14 @@ IDLE_WAIT_S = 0.2
 
 class ControllerLoop:
     def __init__(self, node, inputs: Sequence[c.Topic], outputs: Sequence[c.Topic],
-                 compute: Callable[[dict], dict], optional: Sequence[str] = (),
+                 compute: Callable[[dict], dict], delayed: Sequence[str] = (),
                  input_timeout_s: float = 0.5, startup_timeout_s: float = 60.0):
         self.node = node
         self.inbox = Inbox(node, inputs, raw=True, status=(c.RUN_STATUS,))
         qos = c.lockstep_qos()
         self.pubs = {t.name: node.create_publisher(c.message_class(t.type_name), t.name, qos) for t in outputs}
-        self.required = [t.name for t in inputs if t.name not in optional]
-        self.optional = [n for n in optional]
+        self.required = [t.name for t in inputs if t.name not in delayed]
+        self.delayed = list(delayed)
         self.compute = compute
         self.input_timeout_s = input_timeout_s
         self.startup_timeout_s = startup_timeout_s
@@ -43,7 +45,7 @@ class ControllerLoop:
 
     def start(self) -> None:
         expected = self.expected_subscribers()
-        names = self.required + self.optional
+        names = self.required + self.delayed
         wait_until(lambda: publishers_matched(self.pubs, expected) and subscriptions_matched(self.inbox, names),
                    self.startup_timeout_s, f"{self.node.get_name()}'s topics to match their peers")
         self.ready.announce()
@@ -73,7 +75,7 @@ class ControllerLoop:
                 if self.finished_steps is not None and not any(inbox.queues[n] for n in self.required):
                     return 0  # the plant finished without us (it fell back): nothing left to do
                 continue
-            wanted = [n for n in self.optional if n not in self.lost]
+            wanted = [n for n in self.delayed if n not in self.lost] if self.steps > 0 else []
             if wanted:
                 extra = inbox.take_step(wanted, self.input_timeout_s)
                 for name in wanted:
@@ -84,7 +86,7 @@ class ControllerLoop:
                         self.node.get_logger().warning(
                             f"no {name} within {self.input_timeout_s:g} s: carrying on without it")
                 got.update(extra)
-            for name in self.optional:
+            for name in self.delayed:
                 if name not in got and name in self.last:
                     got[name] = self.last[name]
             for name, msg in self.compute(got).items():

@@ -10,7 +10,9 @@ from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
-from ..model.params import MODES, Config, ConfigError, load_config, load_flat, spec_for
+from ..model.params import MODES, Config, ConfigError, load_config, load_flat, parameter_file, spec_for
+
+resolved_parameter_file = parameter_file  # the launcher's name for it
 
 _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
@@ -65,15 +67,3 @@ def declare_config(node, extra: dict[str, tuple[Any, str]] | None = None) -> tup
     if run["run.mode"] not in MODES:
         raise ConfigError("run.mode", f"unknown mode {run['run.mode']!r}; allowed: {', '.join(MODES)}")
     return config, run
-
-
-def resolved_parameter_file(config: Config, run: dict[str, Any]) -> dict:
-    """A ROS 2 parameter-file mapping that reproduces this configuration on every node."""
-    params: dict[str, Any] = {"use_sim_time": True}
-    for key, value in {**config.flat, **run}.items():
-        branch = params
-        *parents, leaf = key.split(".")
-        for part in parents:
-            branch = branch.setdefault(part, {})
-        branch[leaf] = value
-    return {"/**": {"ros__parameters": params}}

@@ -25,10 +25,11 @@ def build(node) -> ControllerLoop:
     def compute(got: dict) -> dict:
         slip, torque = controller.step(wheel_values(got[c.WHEEL_SPEEDS.name]), twist_tuple(got[c.TWIST_TOPIC.name]),
                                        wheel_values(got[c.BRAKE_REQUEST.name]))
-        return {c.WHEEL_SLIP.name: array(slip), c.BRAKE_TORQUE.name: array(torque),
+        return {c.BRAKE_TORQUE.name: array(torque), c.WHEEL_SLIP.name: array(slip),
                 c.SLIP_TARGET.name: array(controller.targets)}
 
-    return ControllerLoop(node, c.SLIP_CONTROLLER_INPUTS, (c.WHEEL_SLIP, c.BRAKE_TORQUE, c.SLIP_TARGET), compute)
+    # brake_torque first: it is what the plant waits for
+    return ControllerLoop(node, c.SLIP_CONTROLLER_INPUTS, (c.BRAKE_TORQUE, c.WHEEL_SLIP, c.SLIP_TARGET), compute)
 
 
 def main(argv: list[str] | None = None) -> int:

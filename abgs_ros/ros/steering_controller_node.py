@@ -1,14 +1,16 @@
 """steering_controller: the yaw-rate / course steering correction as a node.
 
-Inputs per step: vehicle/twist, driver/steering_angle (from the plant), wheel_slip and
-brake_torque (from the slip controller; if it goes silent, the last values stand in).
+Inputs per step k: vehicle/twist, driver/steering_angle (from the plant) of step k;
+wheel_slip and brake_torque (from the slip controller) of step k - 1, so that both
+controllers compute in parallel (if the slip controller goes silent, its last values
+stand in).
 Output per step: steering_correction.
 """
 from __future__ import annotations
 
 import sys
 
-from ..sim.engine import make_controllers
+from ..sim.engine import NO_WHEEL_VALUES, make_controllers
 from ..sim.scenario import Driver
 from . import contract as c
 from .controller_node import ControllerLoop
@@ -16,7 +18,7 @@ from .messages import scalar, scalar_value, twist_tuple, wheel_values
 from .node_main import run_node
 from .node_params import declare_config
 
-ZERO4 = [0.0] * 4
+ZERO4 = NO_WHEEL_VALUES
 
 
 def build(node) -> ControllerLoop:
@@ -34,7 +36,7 @@ def build(node) -> ControllerLoop:
         return {c.STEERING_CORRECTION.name: scalar(correction)}
 
     return ControllerLoop(node, c.STEERING_CONTROLLER_INPUTS, (c.STEERING_CORRECTION,), compute,
-                          optional=(c.WHEEL_SLIP.name, c.BRAKE_TORQUE.name),
+                          delayed=(c.WHEEL_SLIP.name, c.BRAKE_TORQUE.name),
                           input_timeout_s=float(run["steering_controller.input_timeout_s"]))
 
 

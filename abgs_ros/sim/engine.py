@@ -1,8 +1,11 @@
 """The in-process engine: plant and controllers stepped in lockstep in one process.
 
 Per control step k, exactly as the node graph does it (DESIGN.md section 3): the plant's
-sensors at t_k go to the slip controller, its slip estimate and torque to the
-steering controller, and both commands back to the plant, which integrates to t_(k+1).
+sensors at t_k go to both controllers, and both commands back to the plant, which
+integrates to t_(k+1).  The steering controller reads the slip controller's outputs of
+the step before (k - 1; zeros at step 0): one control period of delay on its
+feed-forward, which lets the two controllers compute in parallel in the node graph
+(two message hops per step instead of three).
 """
 from __future__ import annotations
 
@@ -16,6 +19,10 @@ from ..model.params import Config
 from ..model.tyre import Surface
 from .plant import PlantSession, Sensors
 from .timeseries import TimeSeries
+
+
+#: what the steering controller reads for the slip controller's outputs before step 0
+NO_WHEEL_VALUES = [0.0, 0.0, 0.0, 0.0]
 
 
 @dataclass
@@ -50,10 +57,12 @@ def run_inprocess(config: Config, scenario_name: str, mode: str,
     series = TimeSeries()
     start = time.perf_counter()
     next_report = 0.0
+    previous_slip, previous_torque = NO_WHEEL_VALUES, NO_WHEEL_VALUES
     while True:
         sensors: Sensors = plant.sensors()
         slip, torque = ctl.slip.step(sensors.wheel_speeds, sensors.twist, sensors.brake_request)
-        correction = ctl.steering.step(sensors.twist, sensors.steering_angle, slip, torque)
+        correction = ctl.steering.step(sensors.twist, sensors.steering_angle, previous_slip, previous_torque)
+        previous_slip, previous_torque = slip, torque
         series.append(sensors, slip, torque, correction, ctl.slip.targets)
         if plant.finished:
             break

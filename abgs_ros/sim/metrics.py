@@ -47,6 +47,23 @@ def _settling(time: np.ndarray, signal: np.ndarray, start: float, final: float, 
     return float(time[min(outside[-1] + 1, len(time) - 1)] - start)
 
 
+def intended_path(a: dict, onset: int, wheelbase_m: float, k_us: float) -> tuple[np.ndarray, np.ndarray]:
+    """The driver's intended path from brake onset: (points (n, 2), heading (n,)).
+
+    Starts at the onset pose with the course angle yaw + sideslip there and follows
+    kappa_d = delta_driver / (L + K_us v^2) along the distance actually travelled
+    (trapezoidal in curvature, midpoint heading per segment)."""
+    xy = np.stack([a["x_m"], a["y_m"]], axis=1)[onset:]
+    speed = np.hypot(a["vx_mps"], a["vy_mps"])[onset:]
+    ds = np.hypot(*np.diff(xy, axis=0).T)
+    course0 = a["yaw_rad"][onset] + math.atan2(a["vy_mps"][onset], a["vx_mps"][onset])
+    kappa = a["steer_driver_rad"][onset:] / (wheelbase_m + k_us * speed ** 2)
+    heading = course0 + np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * ds)])
+    mid = 0.5 * (heading[1:] + heading[:-1])
+    steps = np.stack([np.cos(mid) * ds, np.sin(mid) * ds], axis=1)
+    return xy[0] + np.concatenate([[[0.0, 0.0]], np.cumsum(steps, axis=0)]), heading
+
+
 def compute_metrics(config: Config, scenario_name: str, mode: str, engine: str,
                     series: TimeSeries, wall_time_s: float) -> dict:
     sc = config.scenario(scenario_name)
@@ -75,14 +92,8 @@ def compute_metrics(config: Config, scenario_name: str, mode: str, engine: str,
             stopping_distance_m=distance if stopped else None,
             stopping_time_s=stop_time if stopped else None,
             mean_decel_mps2=(v_onset / stop_time) if stopped and stop_time > 0 else None)
-        # intended path from the onset pose, course angle = yaw + sideslip
-        course0 = a["yaw_rad"][onset] + math.atan2(a["vy_mps"][onset], a["vx_mps"][onset])
-        kappa = a["steer_driver_rad"][onset:] / (wheelbase + k_us * speed[onset:] ** 2)
-        ds = np.diff(travelled)
-        heading = course0 + np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * ds)])
-        mid = 0.5 * (heading[1:] + heading[:-1])
-        path = xy[onset] + np.concatenate(
-            [[[0.0, 0.0]], np.cumsum(np.stack([np.cos(mid) * ds, np.sin(mid) * ds], axis=1), axis=0)])
+        path, heading = intended_path(a, onset, wheelbase, k_us)
+        course0 = heading[0]
         deviation = _distance_to_polyline(xy[onset:], path)
         metrics["path_deviation_m"] = float(deviation.max()) if len(deviation) else 0.0
         yaw0 = a["yaw_rad"][onset]
