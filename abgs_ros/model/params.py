@@ -518,3 +518,16 @@ def load_config(files: Iterable[Path] | None = None, overrides: Mapping[str, Any
     if config.sim.max_substep_s > config.sim.control_period_s:
         raise ConfigError("sim.max_substep_s", "must not exceed sim.control_period_s")
     return config
+
+
+def parameter_file(config: Config, run: Mapping[str, Any]) -> dict:
+    """A ROS 2 parameter-file mapping (``/**: ros__parameters``) that reproduces this
+    configuration and these run values on every node; nested as config/*.yaml is."""
+    params: dict[str, Any] = {"use_sim_time": True}
+    for key, value in {**config.flat, **run}.items():
+        branch = params
+        *parents, leaf = key.split(".")
+        for part in parents:
+            branch = branch.setdefault(part, {})
+        branch[leaf] = value
+    return {"/**": {"ros__parameters": params}}
