@@ -26,7 +26,7 @@ TESTS ?= test
 # set NETNS=0 to run the tests in the host's network namespace
 NETNS ?= 1
 
-.PHONY: venv demo test bench clean
+.PHONY: venv demo test bench clean reproduce
 
 venv: $(STAMP)
 
@@ -61,9 +61,22 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@touch $@
 	@echo "make: $(VENV) ready ($(VENV)/bin/abgs -> $(CURDIR))"
 
+# The main job: the default scenario through the node graph (four processes, bag
+# written), then the in-process comparison of scenarios x modes.
 demo: $(STAMP)
-	$(VENV)/bin/abgs compare --scenarios straight_dry,brake_in_turn_dry,split_mu \
-	  --modes none,abs,steer,integrated --out runs/demo
+	@rm -rf runs/demo/graph
+	$(VENV)/bin/abgs run --engine graph --scenario brake_in_turn_dry --mode integrated --out runs/demo/graph
+	@echo
+	@echo "bag: runs/demo/graph  (metadata.yaml, graph_0.mcap, metrics.json)"
+	@echo "  replay it:  $(VENV)/bin/abgs replay runs/demo/graph --rate 1"
+	@echo "  report it:  $(VENV)/bin/abgs report runs/demo/graph --out runs/demo/report"
+	@echo "  echo it:    $(VENV)/bin/abgs topic echo wheel_speeds   (while it replays)"
+	@echo
+	$(VENV)/bin/abgs compare --scenarios straight_dry,straight_wet,brake_in_turn_dry,brake_in_turn_wet,split_mu \
+	  --modes none,abs,steer,integrated --out runs/demo/compare
+
+reproduce: $(STAMP)
+	$(VENV)/bin/python -m abgs_ros.reproduce --out docs
 
 bench: $(STAMP)
 	$(VENV)/bin/abgs bench
