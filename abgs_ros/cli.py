@@ -256,10 +256,7 @@ def main(argv: list[str] | None = None) -> int:
         if forwarded:
             return int(_forward(forwarded[0], argv[1:]) or 0)
         return int(args.func(args) or 0)
-    except ConfigError as exc:
-        print(f"abgs: error: {exc}", file=sys.stderr)
-        return BAD_INPUT
-    except UsageError as exc:
+    except (ConfigError, UsageError) as exc:
         print(f"abgs: error: {exc}", file=sys.stderr)
         return BAD_INPUT
     except KeyboardInterrupt:

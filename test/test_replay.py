@@ -1,7 +1,6 @@
 """Replay: every recorded message back on the wire, in order, byte-identical, with /clock."""
 import os
 import re
-import shutil
 import subprocess
 import sys
 import threading

@@ -1,5 +1,4 @@
 """Vehicle model against closed-form references: bicycle model, loads, lock, energy."""
-import math
 
 import numpy as np
 import pytest

@@ -15,7 +15,7 @@ from rclpy.serialization import deserialize_message
 from typing import Callable, Sequence
 
 from . import contract as c
-from .lockstep import Inbox, ReadyBoard, publishers_matched, subscriptions_matched, wait_until
+from .lockstep import Inbox, ReadyBoard, deliver_all, publishers_matched, subscriptions_matched, wait_until
 
 IDLE_WAIT_S = 0.2
 
@@ -70,10 +70,11 @@ class ControllerLoop:
                 for name, msg in got.items():
                     inbox.queues[name].appendleft(msg)
                 self._status()
-                if self.finished_steps is not None and self.steps >= self.finished_steps:
+                if self.finished_steps is not None and (
+                        self.steps >= self.finished_steps
+                        or not any(inbox.queues[n] for n in self.required)):  # the plant fell back
+                    deliver_all(self.pubs.values(), 10.0)
                     return 0
-                if self.finished_steps is not None and not any(inbox.queues[n] for n in self.required):
-                    return 0  # the plant finished without us (it fell back): nothing left to do
                 continue
             wanted = [n for n in self.delayed if n not in self.lost] if self.steps > 0 else []
             if wanted:

@@ -132,3 +132,17 @@ def publishers_matched(publishers: dict, expected: dict[str, int]) -> bool:
 def subscriptions_matched(inbox: Inbox, names: Iterable[str]) -> bool:
     counts = inbox.publisher_counts()
     return all(counts[n] >= 1 for n in names)
+
+
+def deliver_all(publishers, timeout_s: float) -> bool:
+    """Wait until every reader acknowledged everything ``publishers`` sent (a writer
+    destroyed earlier takes its unacknowledged samples with it, and the recorder may
+    lag); at most ``timeout_s`` in all, since a dead reader never acknowledges."""
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + timeout_s
+    done = True
+    for pub in publishers:
+        remaining = max(deadline - time.monotonic(), 0.0)
+        done = pub.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))) and done
+    return done

@@ -3,7 +3,6 @@ ways, so nothing is rounded on the wire).  See cdr.py for why bytes, not objects
 from __future__ import annotations
 
 import math
-from typing import Sequence
 
 from ..sim.plant import Sensors
 from . import cdr

@@ -13,11 +13,9 @@ import statistics
 import sys
 import time
 
-from rclpy.duration import Duration
-
 from ..sim.plant import PlantSession
 from . import contract as c
-from .lockstep import Inbox, ReadyBoard, publishers_matched, subscriptions_matched, wait_until
+from .lockstep import Inbox, ReadyBoard, deliver_all, publishers_matched, subscriptions_matched, wait_until
 from .messages import NS, scalar_value, sensor_messages, wheel_values
 from .node_main import run_node
 from .node_params import declare_config
@@ -135,8 +133,7 @@ class Plant:
             "state": "finished", "steps": steps, "sim_time_s": session.time_s, "wall_time_s": wall,
             "stopped": session.stopped, "fallbacks": self.events,
             "median_step_us": 1e6 * statistics.median(step_wall_s) if step_wall_s else None}))
-        for pub in [*self.pubs.values(), self.status_pub, self.events_pub]:
-            pub.wait_for_all_acked(Duration(seconds=5))  # deliver the last step before leaving
+        deliver_all([*self.pubs.values(), self.status_pub, self.events_pub], 10.0)
         self.node.get_logger().info(f"finished: {steps} steps, {session.time_s:.3f} s simulated in {wall:.2f} s")
         return 0
 
