@@ -170,3 +170,18 @@ def test_killed_slip_controller_falls_back(config, tmp_path):
     _, reference = inprocess(config, "straight_dry", "abs")
     assert max(graph["max_slip"]) == 1.0
     assert graph["stopping_distance_m"] > reference["stopping_distance_m"]
+
+
+def test_report_on_a_graph_bag(straight_dry_run, tmp_path):
+    """abgs report reads the bag itself (no timeseries.csv): every figure, and its numbers."""
+    from test_report import EXPECTED, check_png
+
+    from abgs_ros.cli import main as abgs
+
+    out, graph = straight_dry_run
+    assert not (out / "timeseries.csv").exists()
+    assert abgs(["report", str(out), "--out", str(tmp_path / "report")]) == 0
+    for stem in EXPECTED:
+        check_png(tmp_path / "report" / f"{stem}.png")
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert repr(graph["stopping_distance_m"]) in text and repr(graph["braking_efficiency"]) in text
