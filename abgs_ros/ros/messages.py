@@ -11,21 +11,28 @@ from .contract import PLANT_DIAGNOSTICS_SIZE
 NS = cdr.NS
 
 
-def sensor_messages(s: Sensors, period_ns: int) -> dict[str, bytes]:
-    """The plant's messages of one step, keyed by topic name."""
+def controller_messages(s: Sensors, period_ns: int) -> dict[str, bytes]:
+    """The plant's messages of one step that the controllers wait for, in publishing order."""
+    t = s.step * period_ns
+    return {
+        "wheel_speeds": cdr.encode_array(s.wheel_speeds),
+        "vehicle/twist": cdr.encode_twist(t, "base_link", (s.twist[0], s.twist[1], 0.0), (0.0, 0.0, s.twist[2])),
+        "driver/brake_request": cdr.encode_array(s.brake_request),
+        "driver/steering_angle": cdr.encode_float64(s.steering_angle),
+    }
+
+
+def recorder_messages(s: Sensors, period_ns: int) -> dict[str, bytes]:
+    """The rest of the step (``s`` with its diagnostics filled in)."""
     t = s.step * period_ns
     yaw = s.pose[2]
     diagnostics = [yaw, *s.normal_loads, *s.applied_torque, *s.true_slip, *s.suspension]
     assert len(diagnostics) == PLANT_DIAGNOSTICS_SIZE
     return {
         "/clock": cdr.encode_clock(t),
-        "wheel_speeds": cdr.encode_array(s.wheel_speeds),
-        "vehicle/twist": cdr.encode_twist(t, "base_link", (s.twist[0], s.twist[1], 0.0), (0.0, 0.0, s.twist[2])),
         "vehicle/pose": cdr.encode_pose(t, "odom", (s.pose[0], s.pose[1], 0.0),
                                         (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))),
         "vehicle/accel": cdr.encode_twist(t, "base_link", (s.accel[0], s.accel[1], 0.0), (0.0, 0.0, s.accel[2])),
-        "driver/brake_request": cdr.encode_array(s.brake_request),
-        "driver/steering_angle": cdr.encode_float64(s.steering_angle),
         "diagnostics/plant": cdr.encode_array(diagnostics, "value"),
     }
 

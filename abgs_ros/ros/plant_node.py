@@ -16,7 +16,7 @@ import time
 from ..sim.plant import PlantSession
 from . import contract as c
 from .lockstep import Inbox, ReadyBoard, deliver_all, publishers_matched, subscriptions_matched, wait_until
-from .messages import NS, scalar_value, sensor_messages, wheel_values
+from .messages import NS, controller_messages, recorder_messages, scalar_value, wheel_values
 from .node_main import run_node
 from .node_params import declare_config
 
@@ -117,9 +117,12 @@ class Plant:
         started = previous = clock()
         step_wall_s = []
         while True:
-            messages = sensor_messages(session.sensors(), self.period_ns)
-            for name, pub in self.pubs.items():
-                pub.publish(messages[name])
+            sensors = session.sensors(diagnostics=False)
+            for name, data in controller_messages(sensors, self.period_ns).items():
+                self.pubs[name].publish(data)  # the controllers start on these ...
+            session.add_diagnostics(sensors)
+            for name, data in recorder_messages(sensors, self.period_ns).items():
+                self.pubs[name].publish(data)  # ... while these go to the recorder
             torque, correction = self.commands()
             if session.finished:
                 break

@@ -69,7 +69,9 @@ class PlantSession:
         # computed from the step count so no rounding accumulates over thousands of steps
         return self.step_index * self.period_s
 
-    def sensors(self) -> Sensors:
+    def sensors(self, diagnostics: bool = True) -> Sensors:
+        """What the plant publishes at t_k; without ``diagnostics`` only what the controllers
+        read (the node publishes those first and fills the rest in with ``add_diagnostics``)."""
         y = self.state
         t = self.time_s
         h = self.period_s
@@ -79,15 +81,20 @@ class PlantSession:
             (y[VX] - vx0) / h - y[R] * y[VY], (y[VY] - vy0) / h + y[R] * y[VX], (y[R] - r0) / h)
         request = self.driver.brake_request(t)
         delta = self.driver.steering_angle_rad
-        return Sensors(
+        sensors = Sensors(
             step=self.step_index, time_s=t,
             wheel_speeds=[y[OMEGA + i] for i in range(4)],
             twist=(y[VX], y[VY], y[R]), pose=(y[X], y[Y], y[PSI]), accel=accel,
-            brake_request=[request] * 4, steering_angle=delta,
-            normal_loads=list(self.model.normal_loads(y)),
-            applied_torque=[y[TORQUE + i] for i in range(4)],
-            true_slip=self.model.true_slip(y, delta + self.last_correction_rad),
-            suspension=list(y[16:STATE_SIZE]))
+            brake_request=[request] * 4, steering_angle=delta)
+        return self.add_diagnostics(sensors) if diagnostics else sensors
+
+    def add_diagnostics(self, sensors: Sensors) -> Sensors:
+        y = self.state
+        sensors.normal_loads = list(self.model.normal_loads(y))
+        sensors.applied_torque = [y[TORQUE + i] for i in range(4)]
+        sensors.true_slip = self.model.true_slip(y, sensors.steering_angle + self.last_correction_rad)
+        sensors.suspension = list(y[16:STATE_SIZE])
+        return sensors
 
     def fallback_brake(self) -> list[float]:
         """What a dead slip controller is replaced by: the driver's own request."""
