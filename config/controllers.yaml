@@ -1,28 +1,73 @@
-# Controller gains and limits (MODEL.md section 7).  Gains are per unit slip and
-# scale with v / gain_reference_speed_mps (the slip loop's gain goes as 1 / v).
+# Controller gains and limits (MODEL.md section 7; control/slip.py, steering.py,
+# estimator.py, tuning.py).  Slip gains are per unit slip.
 /**:
   ros__parameters:
     slip:
-      target_mode: fixed            # fixed | surface_peak | estimated_peak
-      target_slip: 0.15             # 0.2 loses ~7 % on the wet curve (MODEL.md 8)
-      kp_nm: 8000.0
-      ki_nmps: 200000.0
-      kd_nms: 20.0
+      target_mode: estimated_peak   # fixed | surface_peak | estimated_peak
+      target_slip: 0.15             # fixed mode, and until a wheel has a fitted curve
+      peak_margin: 0.0              # peak modes: target = (1 - margin) lambda*(v)
+      # PID at the tuning bench's point (25 m/s, friction peak): Tyreus-Luyben from the
+      # linearised loop's K_cr = 216 kN m, P_cr = 19.95 ms (abgs tune --rule tyreus-luyben);
+      # Table 3 (Ziegler-Nichols) gains limit-cycle against the actuator's rate limit
+      kp_nm: 67500.0
+      ki_nmps: 1538000.0
+      kd_nms: 214.0
       derivative_filter_s: 0.005
+      gain_schedule: speed_surface  # none | speed | speed_surface
       gain_reference_speed_mps: 25.0
-      activation_speed_mps: 1.0     # v_on
-      lateral_target_reduction: 0.3
-      yaw_moment_torque_rate_nmps: 3000.0
-      max_side_difference_nm: 600.0
+      gain_reference_pole_per_s: 0.0  # the gains above hold at the friction peak
+      gain_schedule_max_scale: 2.0
+      feedforward_gain: 1.0         # holding torque mu(lambda_ref) F_z r_w fed forward
+      rate_limit_tracking: true     # integral follows the rate-limited command
+      activation_speed_mps: 0.1     # v_on (the slip estimate holds down to v_eps)
+      # AB-GS, mode integrated: friction-circle targets and split-mu regulation
+      lateral_target_reduction: 1.0
+      lateral_target_floor: 0.3
       split_mu_ratio: 3.0
+      yaw_moment_torque_rate_nmps: 15000.0
+      max_side_difference_nm: 1500.0   # front: individual regulation
+      rear_side_difference_nm: 550.0   # rear: close to select-low
+      recovery_speed_mps: 8.0
+      recovery_side_difference_nm: 0.0
+      # surface (mu) estimator
+      estimator_grid_points: 32
+      estimator_c2_min: 5.0
+      estimator_c2_max: 400.0
+      estimator_speed_decay_spm: 0.035
+      estimator_memory_s: 0.2
+      estimator_min_slip: 0.002
+      estimator_reset_error: 0.15
+      estimator_min_samples: 10.0
+      estimator_update_period_s: 0.005
+      estimator_load_filter_s: 0.02
+      estimator_front_roll_share: 0.5
+      estimator_max_lateral_slip: 0.3
+      estimator_shared_lateral_accel_mps2: 1.0
+      # abgs tune: roller-bench experiment
+      tune_surface: asphalt_dry
+      tune_speed_mps: 25.0
+      tune_slip: 0.0                # 0: the surface's peak slip at tune_speed_mps
+      tune_wheel: 0                 # FL
+      tune_duration_s: 0.6
+      tune_settle_s: 0.05
+      tune_disturbance_nm: 5.0
+      tune_start_gain_nm: 10000.0
+      tune_gain_factor: 1.5
+      tune_tolerance: 0.002
+      tune_relay_amplitude_nm: 20.0
+      tune_relay_hysteresis: 0.0
     steering:
-      kp: 1.0
-      ki: 10.0
+      kp: 2.0
+      ki: 25.0
       kd: 0.0
-      course_weight: 0.8
+      course_weight: 1.0            # hold the course (path); the heading follows the sideslip
       derivative_filter_s: 0.01
       feedforward_gain: 1.0
-      front_cornering_stiffness_npr: 30000.0
-      max_correction_rad: 0.15
+      front_cornering_stiffness_npr: 60000.0  # free rolling, per tyre (about k_y C1 C2 F_z dry)
+      combined_slip_stiffness: true
+      min_stiffness_slip: 0.02
+      stiffness_filter_s: 0.02
+      min_speed_mps: 1.0
+      max_correction_rad: 0.25
       max_rate_radps: 2.0
       assumed_mu: 0.9

@@ -4,11 +4,12 @@ bumpless initialisation; the building block of the slip and steering controllers
 Parallel form, sampled with period h (the paper's Eq. in section 3, K_i = K_p / T_i,
 K_d = K_p T_d)::
 
-    u_k  = I_k + s (K_p e_k + K_d d_k)
+    u_k  = f_k + I_k + s (K_p e_k + K_d d_k)
     d_k  = (T_f d_(k-1) + e_k - e_(k-1)) / (T_f + h)       # backward-Euler low-pass of de/dt
     I_k+1 = I_k + s K_i h e_k      unless u_k is saturated and e_k pushes further out
 
-``s`` is a gain-schedule factor (1 when unscheduled).
+``s`` is a gain-schedule factor (1 when unscheduled), ``f_k`` a feed-forward (0 when
+there is none); ``gains`` passes scheduled (K_p, K_i, K_d) for one sample.
 """
 from __future__ import annotations
 
@@ -26,24 +27,38 @@ class PID:
     derivative: float = 0.0
     last_error: float | None = None
 
-    def reset(self, output: float, error: float = 0.0, scale: float = 1.0) -> None:
+    def reset(self, output: float, error: float = 0.0, scale: float = 1.0, feedforward: float = 0.0,
+              gains: tuple[float, float, float] | None = None) -> None:
         """Start so that the next output equals ``output`` (bumpless transfer)."""
+        kp = self.kp if gains is None else gains[0]
         self.derivative = 0.0
         self.last_error = error
-        self.integral = output - scale * self.kp * error
+        self.integral = output - feedforward - scale * kp * error
 
-    def update(self, error: float, lower: float, upper: float, scale: float = 1.0) -> float:
-        """One sample: returns the output clipped to [lower, upper]."""
+    def update(self, error: float, lower: float, upper: float, scale: float = 1.0,
+               feedforward: float = 0.0, gains: tuple[float, float, float] | None = None,
+               integral_limits: tuple[float, float] | None = None) -> float:
+        """One sample: returns the output clipped to [lower, upper].  The integral stays in
+        ``integral_limits`` (default: [lower, upper] less the feed-forward)."""
+        kp, ki, kd = (self.kp, self.ki, self.kd) if gains is None else gains
         h = self.period_s
         previous = error if self.last_error is None else self.last_error
         tf = self.derivative_filter_s
         self.derivative = (tf * self.derivative + (error - previous)) / (tf + h)
         self.last_error = error
-        unclipped = self.integral + scale * (self.kp * error + self.kd * self.derivative)
+        unclipped = feedforward + self.integral + scale * (kp * error + kd * self.derivative)
         output = min(max(unclipped, lower), upper)
         pushes_out = (unclipped > upper and error > 0.0) or (unclipped < lower and error < 0.0)
         if not pushes_out:
-            self.integral += scale * self.ki * h * error
+            self.integral += scale * ki * h * error
         # the integral alone never holds the output outside its range
-        self.integral = min(max(self.integral, lower), upper) if upper >= lower else self.integral
+        lo, hi = (lower - feedforward, upper - feedforward) if integral_limits is None else integral_limits
+        if hi >= lo:
+            self.integral = min(max(self.integral, lo), hi)
         return output
+
+    def track(self, sent: float, computed: float) -> None:
+        """Back-calculation: the output actually sent was ``sent`` instead of ``computed``
+        (a limit the PID does not know of, e.g. a rate limit); move the integral so the
+        next output continues from what was sent."""
+        self.integral += sent - computed

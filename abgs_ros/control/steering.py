@@ -1,4 +1,4 @@
-"""Steering correction: yaw-rate PID plus a split-mu feed-forward (MODEL.md section 7).
+"""Steering correction: yaw-rate PID, course hold and a split-mu feed-forward (MODEL.md section 7).
 
 Reference yaw rate, the driver's intent, bounded by what friction allows::
 
@@ -10,18 +10,25 @@ angle is psi + beta), so the integral acts on the course error instead::
     e_r = r_ref - r,     E = integral(e_r) dt - w (beta - beta_0)
     delta_fb = K_p e_r + K_i E + K_d de_r/dt
 
-w = 1 holds the course (the path), w = 0 the heading; a car on split-mu needs
-some sideslip for rear cornering force, so the default weighs both.
+w = 1 holds the course (the path), w = 0 the heading.  On split-mu the car needs a
+sideslip for the rear's cornering force, so holding the course puts the heading off
+by that sideslip; it comes back when the yaw moment goes (the slip controller tapers
+it before the stop).
 
-Feed-forward: the yaw moment of unequal braking, from the commanded torques
-(F_x,i ~ -T_i / r_w)::
+Feed-forward (AB-GS coordination through the signals the slip controller publishes):
+the yaw moment of unequal braking, from the commanded torques (F_x,i ~ T_i / r_w)::
 
     M_b = t_w / (2 r_w) [(T_FL + T_RL) - (T_FR + T_RR)]
 
-is balanced in the steady state when the front axle gives -M_b / L and the rear
-+M_b / L of lateral force, which with stiffness C per tyre needs
-delta_ff = -M_b / (L C).  The correction is the PID on (r_ref - r) plus
-``feedforward_gain`` delta_ff, limited in size and rate.
+is balanced in the steady state when the front axle gives -M_b / L of lateral force.
+A braked tyre's lateral stiffness is not its free-rolling one: with the combined-slip
+model (MODEL.md section 3) F_y / F_x = k_y s_y / s_x, so at small slip angle its
+cornering stiffness is about k_y F_x / lambda = k_y T / (r_w lambda), from the slip
+estimate and the torque the steering controller receives; it is capped by the
+free-rolling ``front_cornering_stiffness_npr`` per tyre.  So
+delta_ff = -M_b / (L C_f),  C_f = sum over the front tyres of
+min(C_0, k_y T_i / (r_w max(lambda_i, lambda_min))), scaled by ``feedforward_gain``.
+The correction is the PID plus the feed-forward, limited in size and rate.
 """
 from __future__ import annotations
 
@@ -42,11 +49,15 @@ class SteeringController:
         self.wheelbase_m = v.wheelbase_m
         self.k_us = understeer_gradient
         self.gravity_mps2 = v.gravity_mps2
+        self.wheel_radius_m = v.wheel_radius_m
         self.moment_arm = v.track_width_m / (2.0 * v.wheel_radius_m)
+        self.lateral_factor = config.tyre.lateral_force_factor
         self.pid = PID(p.kp, 0.0, p.kd, p.derivative_filter_s, self.period_s)
         self.correction_rad = 0.0
         self.yaw_rate_reference = 0.0
         self.yaw_integral_rad = 0.0
+        self.feedforward_rad = 0.0
+        self.front_stiffness_npr = 2.0 * p.front_cornering_stiffness_npr
         self.initial_sideslip_rad: float | None = None
 
     def reference_yaw_rate(self, speed_mps: float, driver_angle_rad: float) -> float:
@@ -55,12 +66,21 @@ class SteeringController:
         bound = self.params.assumed_mu * self.gravity_mps2 / v
         return min(max(r_ref, -bound), bound)
 
+    def braked_stiffness(self, torque_nm: float, slip: float) -> float:
+        """Cornering stiffness (N/rad) of one front tyre braked with ``torque_nm`` at ``slip``."""
+        p = self.params
+        nominal = p.front_cornering_stiffness_npr
+        if torque_nm <= 0.0:
+            return nominal
+        braked = self.lateral_factor * torque_nm / (self.wheel_radius_m * max(slip, p.min_stiffness_slip))
+        return min(nominal, braked)
+
     def step(self, twist: Sequence[float], driver_angle_rad: float, wheel_slip: Sequence[float],
              brake_torque_nm: Sequence[float]) -> float:
         """One control period: the added road-wheel angle (rad)."""
         vx, vy, yaw_rate = twist
         self.yaw_rate_reference = self.reference_yaw_rate(vx, driver_angle_rad)
-        if not self.mode.steer or vx < 1.0:
+        if not self.mode.steer or vx < self.params.min_speed_mps:
             self.correction_rad = 0.0
             return 0.0
         p = self.params
@@ -69,7 +89,15 @@ class SteeringController:
             self.initial_sideslip_rad = sideslip
         t = brake_torque_nm
         moment = self.moment_arm * ((t[0] + t[2]) - (t[1] + t[3]))
-        feedforward = -p.feedforward_gain * moment / (self.wheelbase_m * p.front_cornering_stiffness_npr)
+        if p.combined_slip_stiffness:
+            stiffness = sum(self.braked_stiffness(t[i], wheel_slip[i]) for i in (0, 1))
+        else:
+            stiffness = 2.0 * p.front_cornering_stiffness_npr
+        # a low-pass on the stiffness: the slip of an ABS wheel moves faster than the yaw
+        a = self.period_s / (self.period_s + p.stiffness_filter_s)
+        self.front_stiffness_npr += a * (stiffness - self.front_stiffness_npr)
+        feedforward = -p.feedforward_gain * moment / (self.wheelbase_m * self.front_stiffness_npr)
+        self.feedforward_rad = feedforward
         limit = p.max_correction_rad
         error = self.yaw_rate_reference - yaw_rate
         course_error = self.yaw_integral_rad - p.course_weight * (sideslip - self.initial_sideslip_rad)
