@@ -159,10 +159,14 @@ class CurveFits:
         self.s22, self.s2y, self.syy, self.weight = (np.zeros(wheels) for _ in range(4))
         self.curves: list[Curve | None] = [None] * wheels
         self.resets = [0] * wheels
+        self.pending: list[tuple[list[float], list[float], list[float]]] = []
 
     def clear(self, i: int) -> None:
         for arr in (self.s11, self.s12, self.s1y, self.s22, self.s2y, self.syy, self.weight):
             arr[i] = 0.0
+        for sample in self.pending:  # what this wheel saw before the change goes too
+            for column in sample:
+                column[i] = 0.0
         self.curves[i] = None
         self.resets[i] += 1
 
@@ -186,27 +190,40 @@ class CurveFits:
                     self.clear(i)  # the road changed under this wheel
             e[i] = math.exp(-self.c4 * sc[i] * speeds[i]) * share
             mu[i] = mus[i]
-        sc_a, e_a, mu_a = np.array(sc), np.array(e), np.array(mu)  # e = 0 where unused
-        x2 = -sc_a * e_a
-        x1 = -np.expm1(-np.outer(sc_a, self.grid)) * e_a[:, None]
+        self.pending.append((sc, e, mu))  # e = 0 where unused
         d = self.decay
-        self.s11 *= d
-        self.s11 += x1 * x1
-        self.s12 *= d
-        self.s12 += x1 * x2[:, None]
-        self.s1y *= d
-        self.s1y += x1 * mu_a[:, None]
-        self.s22 *= d
-        self.s22 += x2 * x2
-        self.s2y *= d
-        self.s2y += x2 * mu_a
-        self.syy *= d
-        self.syy += mu_a * mu_a
-        self.weight *= d
-        self.weight += np.array(use, dtype=float)
+        for i in range(n):
+            self.weight[i] = self.weight[i] * d + (1.0 if use[i] else 0.0)
+
+    def flush(self) -> None:
+        """Fold the samples since the last solve into the weighted sums, all at once.
+
+        The same exponentially weighted sums as one update per sample,
+        S <- d S + x x^T, written as S <- d^m S + sum_k d^(m-1-k) x_k x_k^T over the m
+        pending samples: numpy per solve instead of per control period."""
+        if not self.pending:
+            return
+        m = len(self.pending)
+        sc = np.array([p[0] for p in self.pending])  # (m, wheels)
+        e = np.array([p[1] for p in self.pending])
+        mu = np.array([p[2] for p in self.pending])
+        self.pending.clear()
+        w = self.decay ** np.arange(m - 1, -1, -1.0)  # newest sample weighs 1
+        x2 = -sc * e
+        x1 = -np.expm1(-sc[:, :, None] * self.grid) * e[:, :, None]  # (m, wheels, grid)
+        wx1 = w[:, None, None] * x1
+        age = self.decay ** m
+        self.s11 = age * self.s11 + np.einsum("kwg,kwg->wg", wx1, x1)
+        self.s12 = age * self.s12 + np.einsum("kwg,kw->wg", wx1, x2)
+        self.s1y = age * self.s1y + np.einsum("kwg,kw->wg", wx1, mu)
+        wx2 = w[:, None] * x2
+        self.s22 = age * self.s22 + (wx2 * x2).sum(axis=0)
+        self.s2y = age * self.s2y + (wx2 * mu).sum(axis=0)
+        self.syy = age * self.syy + (w[:, None] * mu * mu).sum(axis=0)
 
     def solve(self) -> list[Curve | None]:
         """Refit every wheel; a wheel's curve is None until enough samples have been seen."""
+        self.flush()
         a11, a12, b1 = self.s11, self.s12, self.s1y
         a22, b2 = self.s22[:, None], self.s2y[:, None]
         det = a11 * a22 - a12 * a12

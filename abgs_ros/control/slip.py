@@ -118,6 +118,8 @@ class SlipController:
         self._previous: tuple | None = None
         self._previous_yaw_rate: float | None = None
         self._slip = [0.0] * 4
+        self._sample: tuple | None = None  # this step's response, for learn()
+        self._solved = False               # a refit since the last step: refresh the targets
         # gain schedule reference: the tuning bench's loop
         self.reference_speed = p.gain_reference_speed_mps
         self.reference_loop = None
@@ -164,7 +166,19 @@ class SlipController:
                     self.lateral_slip[i] = min(abs(self.lateral_forces[i]) * self._slip[i] / (self.lateral_factor * fx),
                                                self.params.estimator_max_lateral_slip)
 
-    def _estimate(self, wheel_speeds, slip, speeds, loads) -> None:
+    def learn(self) -> None:
+        """Feed the last step's sample to the surface fits (and refit every
+        ``estimator_update_period_s``); what it learns is used from the next step on.
+
+        ``step`` calls it first thing if nobody has; the node calls it right after
+        publishing the command, so the estimator's work is off the lockstep's
+        critical path.  Either way the numbers are the same."""
+        if self._sample is None:
+            return
+        sample, self._sample = self._sample, None
+        self._estimate(*sample)
+
+    def _estimate(self, wheel_speeds, slip, speeds, loads, mean_torque, lateral_slip, solve) -> None:
         """Feed last period's response to the surface fits (one sample per wheel)."""
         if self._previous is not None:
             omega0, slip0, speeds0, loads0 = self._previous
@@ -172,16 +186,17 @@ class SlipController:
             v_on = self.params.activation_speed_mps
             coefficient, mean_slip, mean_speed, usable = [], [], [], []
             for i in range(4):
-                force = (self.mean_torque[i] + iw * (wheel_speeds[i] - omega0[i]) / h) / r
+                force = (mean_torque[i] + iw * (wheel_speeds[i] - omega0[i]) / h) / r
                 self.forces[i] = force
                 coefficient.append(force / (0.5 * (loads[i] + loads0[i])))
                 mean_slip.append(0.5 * (slip[i] + slip0[i]))
                 mean_speed.append(0.5 * (speeds[i] + speeds0[i]))
-                usable.append(self.mean_torque[i] > 0.0 and speeds[i] > v_on)
-            self.fits.add(mean_slip, self.lateral_slip, mean_speed, coefficient, usable)
+                usable.append(mean_torque[i] > 0.0 and speeds[i] > v_on)
+            self.fits.add(mean_slip, lateral_slip, mean_speed, coefficient, usable)
         self._previous = (list(wheel_speeds), list(slip), list(speeds), list(loads))
-        if self.step_index % self.solve_every == 0:
+        if solve:
             self.fits.solve()
+            self._solved = True
 
     def _curve(self, i: int) -> Curve | None:
         """The wheel's friction curve: the given one, or the fit.  While the car corners
@@ -231,6 +246,7 @@ class SlipController:
     def step(self, wheel_speeds: Sequence[float], twist: Sequence[float],
              brake_request_nm: Sequence[float]) -> tuple[list[float], list[float]]:
         """One control period: returns (wheel_slip, brake_torque_nm) for FL, FR, RL, RR."""
+        self.learn()
         vx, vy, yaw_rate = twist
         slip = self.estimate_slip(wheel_speeds, vx, yaw_rate)
         p = self.params
@@ -243,12 +259,14 @@ class SlipController:
         loads = self.load_estimator.loads()
         self._slip = slip
         self._lateral_demand(twist, loads)
-        self._estimate(wheel_speeds, slip, speeds, loads)
+        self._sample = (list(wheel_speeds), list(slip), speeds, loads, list(self.mean_torque),
+                        list(self.lateral_slip), self.step_index % self.solve_every == 0)
         self.step_index += 1
         r, iw = self.wheel_radius_m, self.wheel_inertia
         spin_down = iw * max(-self.load_estimator.ax, 0.0) / r
         # peaks, poles and scheduled gains move slowly: refreshed with the fit
-        refresh = self.gains is None or self.step_index % self.solve_every == 1
+        refresh = self.gains is None or self._solved
+        self._solved = False
         targets, feedforward, poles = [], [], []
         for i in range(4):
             curve = self._curve(i)

@@ -23,7 +23,8 @@ IDLE_WAIT_S = 0.2
 class ControllerLoop:
     def __init__(self, node, inputs: Sequence[c.Topic], outputs: Sequence[c.Topic],
                  compute: Callable[[dict], dict], delayed: Sequence[str] = (),
-                 input_timeout_s: float = 0.5, startup_timeout_s: float = 60.0):
+                 input_timeout_s: float = 0.5, startup_timeout_s: float = 60.0,
+                 after_publish: Callable[[], None] | None = None):
         self.node = node
         self.inbox = Inbox(node, inputs, raw=True, status=(c.RUN_STATUS,))
         qos = c.lockstep_qos()
@@ -31,6 +32,7 @@ class ControllerLoop:
         self.required = [t.name for t in inputs if t.name not in delayed]
         self.delayed = list(delayed)
         self.compute = compute
+        self.after_publish = after_publish  # work that can wait until the command is out
         self.input_timeout_s = input_timeout_s
         self.startup_timeout_s = startup_timeout_s
         self.ready = ReadyBoard(node)
@@ -93,3 +95,5 @@ class ControllerLoop:
             for name, msg in self.compute(got).items():
                 self.pubs[name].publish(msg)
             self.steps += 1
+            if self.after_publish is not None:
+                self.after_publish()

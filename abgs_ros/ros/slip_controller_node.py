@@ -29,7 +29,8 @@ def build(node) -> ControllerLoop:
                 c.SLIP_TARGET.name: array(controller.targets)}
 
     # brake_torque first: it is what the plant waits for
-    return ControllerLoop(node, c.SLIP_CONTROLLER_INPUTS, (c.BRAKE_TORQUE, c.WHEEL_SLIP, c.SLIP_TARGET), compute)
+    return ControllerLoop(node, c.SLIP_CONTROLLER_INPUTS, (c.BRAKE_TORQUE, c.WHEEL_SLIP, c.SLIP_TARGET), compute,
+                          after_publish=controller.learn)
 
 
 def main(argv: list[str] | None = None) -> int:
