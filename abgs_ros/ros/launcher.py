@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -18,9 +19,8 @@ from pathlib import Path
 
 import yaml
 
-from ..model.params import Config
+from ..model.params import Config, parameter_file
 from .env import node_environment
-from .node_params import resolved_parameter_file
 
 NODES = ("recorder", "slip_controller", "steering_controller", "plant")
 MODULES = {"plant": "abgs_ros.ros.plant_node", "slip_controller": "abgs_ros.ros.slip_controller_node",
@@ -74,7 +74,7 @@ def run_graph(config: Config, scenario: str, mode: str, out: Path | None, domain
     out.mkdir(parents=True, exist_ok=True)
     for stale in ("metrics.json", "metadata.yaml"):
         (out / stale).unlink(missing_ok=True)
-    params = resolved_parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
+    params = parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
     params["/**"]["ros__parameters"]["recorder"] = {"output_dir": str(out.resolve())}
     logs = Path(tempfile.mkdtemp(prefix="abgs-graph-"))
     params_file = logs / "parameters.yaml"
@@ -105,7 +105,7 @@ def run_graph(config: Config, scenario: str, mode: str, out: Path | None, domain
                       if rc not in (None, 0) and not (n in expendable and rc < 0)}
             if failed:
                 name, rc = next(iter(failed.items()))
-                raise GraphError(f"{name} exited with status {rc}: {_tail(logs / f'{name}.log')}")
+                raise GraphError(f"{name} exited with status {rc} (logs in {logs}): {_tail(logs / f'{name}.log')}")
             if codes["recorder"] == 0 and codes["plant"] == 0:
                 break
             if time.monotonic() > deadline:
@@ -122,8 +122,7 @@ def run_graph(config: Config, scenario: str, mode: str, out: Path | None, domain
             _stop(proc)
     metrics_path = out / "metrics.json"
     if not metrics_path.exists():
-        raise GraphError(f"the recorder wrote no metrics.json: {_tail(logs / 'recorder.log')}")
+        raise GraphError(f"the recorder wrote no metrics.json (logs in {logs}): {_tail(logs / 'recorder.log')}")
     (out / "parameters.yaml").write_text(params_file.read_text())
-    metrics = json.loads(metrics_path.read_text())
-    metrics["logs"] = str(logs)
-    return metrics
+    shutil.rmtree(logs, ignore_errors=True)  # kept only when the run failed (named in the error)
+    return json.loads(metrics_path.read_text())

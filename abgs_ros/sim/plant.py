@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, field
 
 from ..model.params import Config
-from ..model.vehicle import (AX_F, AY_F, OMEGA, PSI, R, STATE_SIZE, TORQUE, VX, VY, X, Y,
+from ..model.vehicle import (OMEGA, PSI, R, STATE_SIZE, TORQUE, VX, VY, X, Y,
                              Road, VehicleModel)
 from .scenario import Driver
 
@@ -115,7 +115,3 @@ class PlantSession:
     @property
     def finished(self) -> bool:
         return self.stopped or self.time_s >= self.time_limit_s - 1e-12
-
-    @property
-    def load_transfer_state(self) -> tuple[float, float]:
-        return self.state[AX_F], self.state[AY_F]
