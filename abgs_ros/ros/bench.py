@@ -1,8 +1,8 @@
 """``abgs bench``: performance figures from one run on this machine (DESIGN.md section 8).
 
 Measures, one after the other so they do not compete for the cores: the raw rclpy
-round trip between two processes (ping-pong, the same wait-set strategy the nodes
-use), the graph's wall time per lockstep step on straight_dry at 1 kHz control, their
+round trip between two processes (ping-pong with a reused wait set, as the nodes
+wait; the median over five process pairs), the graph's wall time per lockstep step on straight_dry at 1 kHz control, their
 ratio, the graph's real-time factor, and the in-process engine's real-time factor.
 Ratios measured in one run are what to compare; absolute times on a shared machine
 are noise.
@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 import tempfile
 from pathlib import Path
 
 from ..model.params import load_config, parse_override
+
+PING_PONG_PAIRS = 5
 
 
 def measure(scenario: str = "straight_dry", mode: str = "integrated", samples: int = 2000,
@@ -25,8 +28,15 @@ def measure(scenario: str = "straight_dry", mode: str = "integrated", samples: i
     from .launcher import run_graph
 
     config = load_config(overrides=overrides)
-    progress(f"ping-pong: {samples} round trips between two processes ...")
-    ping = measure_ping_pong(samples=samples, strategy="waitset")
+    # the round trip depends on whether the scheduler puts both processes on one core
+    # (about 2x faster here) and that holds for a whole process pair: the median of
+    # several pairs' medians is the figure that repeats
+    blocks = max(1, min(PING_PONG_PAIRS, samples // 200))
+    progress(f"ping-pong: {blocks} process pairs x {samples // blocks} round trips ...")
+    pings = [measure_ping_pong(samples=samples // blocks, strategy="waitset") for _ in range(blocks)]
+    medians = sorted(p["median_us"] for p in pings)
+    ping = {"median_us": statistics.median(medians), "p90_us": statistics.median(p["p90_us"] for p in pings),
+            "pair_medians_us": medians}
     progress(f"graph: {scenario} / {mode}, four processes ...")
     with tempfile.TemporaryDirectory(prefix="abgs-bench-") as tmp:
         graph = run_graph(config, scenario, mode, Path(tmp) / "bag")
@@ -37,6 +47,7 @@ def measure(scenario: str = "straight_dry", mode: str = "integrated", samples: i
     return {
         "scenario": scenario, "mode": mode, "control_period_s": config.sim.control_period_s,
         "ping_pong_us": ping["median_us"], "ping_pong_p90_us": ping["p90_us"],
+        "ping_pong_pair_medians_us": ping["pair_medians_us"],
         "graph_step_us": step_us, "step_to_pingpong_ratio": step_us / ping["median_us"],
         "graph_rtf_1khz": graph["real_time_factor"], "graph_steps": graph["steps"],
         "inprocess_rtf": float(sim_time / result.wall_time_s),
