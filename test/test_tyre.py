@@ -1,11 +1,15 @@
-"""Tyre model against MODEL.md sections 2-3: closed forms, limits, continuity."""
+"""Tyre model against MODEL.md sections 2-3: closed forms, limits, continuity.
+
+The combined-slip tests drive the plant's own force computation
+(``VehicleModel.derivative`` with ``out_forces``), the code that runs in a simulation."""
 import math
 
 import numpy as np
 import pytest
 
 from abgs_ros.model.params import load_config
-from abgs_ros.model.tyre import Surface, combined_forces, combined_slip
+from abgs_ros.model.tyre import Surface
+from abgs_ros.model.vehicle import AX_F, AY_F, OMEGA, STATE_SIZE, VX, VY, Road, VehicleModel
 
 
 @pytest.fixture(scope="module")
@@ -42,27 +46,38 @@ def test_scale_to_peak(config):
     assert surface(config, "asphalt_wet_mu04").peak(0.0)[1] == pytest.approx(0.4, rel=1e-12)
 
 
+def tyre_forces(config, surface, vx, vy, omegas, ax=0.0, ay=0.0):
+    """Wheel-frame (F_x, F_y) and F_z of each wheel from the plant, straight ahead (r = 0,
+    no steer), so every wheel centre moves at (vx, vy) in its own frame."""
+    model = VehicleModel(config, Road(surface, surface, None, 0.0, 0.0, 0.0))
+    y = [0.0] * STATE_SIZE
+    y[VX], y[VY], y[AX_F], y[AY_F] = vx, vy, ax, ay
+    for i, omega in enumerate(omegas):
+        y[OMEGA + i] = omega
+    out = []
+    model.derivative(y, [0.0] * 4, 0.0, out)
+    return out[:4], model.normal_loads(y)
+
+
 def test_pure_longitudinal_reduces_to_eq26(config):
     dry = surface(config, "asphalt_dry")
+    v, r_w = 20.0, config.vehicle.wheel_radius_m
     for lam in (0.01, 0.1, 0.205, 0.5, 1.0):
-        v = 20.0
-        omega = v * (1 - lam) / 0.28
-        s_x, s_y, v_w = combined_slip(v, 0.0, omega, 0.28, 0.1)
-        fx, fy = combined_forces(dry, s_x, s_y, v_w, 4000.0, 0.95)
-        assert s_x == pytest.approx(lam)
-        assert fx == pytest.approx(-dry.mu(lam, v) * 4000.0, rel=1e-12)
-        assert fy == 0.0
+        forces, loads = tyre_forces(config, dry, v, 0.0, [v * (1 - lam) / r_w] * 4)
+        for (fx, fy), fz in zip(forces, loads):
+            assert fx == pytest.approx(-dry.mu(lam, v) * fz, rel=1e-12)
+            assert fy == 0.0
 
 
 def test_free_rolling_lateral_slope(config):
     dry = surface(config, "asphalt_dry")
-    fz, k_y, v = 4000.0, 0.95, 25.0
-    alpha = 1e-5
-    vwx, vwy = v * math.cos(alpha), v * math.sin(alpha)
-    s_x, s_y, v_w = combined_slip(vwx, vwy, vwx / 0.28, 0.28, 0.1)
-    _, fy = combined_forces(dry, s_x, s_y, v_w, fz, k_y)
-    expected = k_y * dry.scale * (dry.c1 * dry.c2 - dry.c3) * fz  # per rad, ~C1*C2*F_z
-    assert -fy / alpha == pytest.approx(expected, rel=1e-3)
+    v, alpha, r_w = 25.0, 1e-5, config.vehicle.wheel_radius_m
+    k_y = config.tyre.lateral_force_factor
+    vx, vy = v * math.cos(alpha), v * math.sin(alpha)
+    forces, loads = tyre_forces(config, dry, vx, vy, [vx / r_w] * 4)
+    for (_, fy), fz in zip(forces, loads):
+        expected = k_y * dry.scale * (dry.c1 * dry.c2 - dry.c3) * fz  # per rad, ~C1*C2*F_z
+        assert -fy / alpha == pytest.approx(expected, rel=1e-3)
 
 
 def test_force_never_exceeds_peak_friction(config):
@@ -70,34 +85,31 @@ def test_force_never_exceeds_peak_friction(config):
     for name in config.surfaces:
         sf = surface(config, name)
         mu_peak = sf.peak(0.0)[1]
-        for _ in range(2000):
-            vwx = rng.uniform(-1, 40)
-            vwy = rng.uniform(-10, 10)
-            omega = rng.uniform(0, 150)
-            fz = rng.uniform(0, 8000)
-            s_x, s_y, v_w = combined_slip(vwx, vwy, omega, 0.28, 0.1)
-            fx, fy = combined_forces(sf, s_x, s_y, v_w, fz, 0.95)
-            assert math.hypot(fx, fy) <= mu_peak * fz * (1 + 1e-12) + 1e-9
+        for _ in range(500):
+            forces, loads = tyre_forces(config, sf, rng.uniform(-1, 40), rng.uniform(-10, 10),
+                                        rng.uniform(0, 150, size=4), rng.uniform(-9, 9), rng.uniform(-9, 9))
+            for (fx, fy), fz in zip(forces, loads):
+                assert math.hypot(fx, fy) <= mu_peak * fz * (1 + 1e-12) + 1e-9
 
 
 def test_continuous_and_zero_at_rest(config):
     dry = surface(config, "asphalt_dry")
     previous = None
     for v in np.geomspace(1e-9, 1.0, 400)[::-1]:
-        s_x, s_y, v_w = combined_slip(v, 0.3 * v, 0.0, 0.28, 0.1)  # locked wheel, sliding
-        fx, fy = combined_forces(dry, s_x, s_y, v_w, 4000.0, 0.95)
-        assert math.isfinite(fx) and math.isfinite(fy)
+        forces, _ = tyre_forces(config, dry, v, 0.3 * v, [0.0] * 4)  # locked wheels, sliding
+        fx = forces[0][0]
+        assert all(math.isfinite(f) for pair in forces for f in pair)
         if previous is not None:
             assert abs(fx - previous) < 150.0  # no jump between neighbouring speeds
         previous = fx
-    s_x, s_y, v_w = combined_slip(0.0, 0.0, 0.0, 0.28, 0.1)
-    assert combined_forces(dry, s_x, s_y, v_w, 4000.0, 0.95) == (0.0, 0.0) or \
-        max(map(abs, combined_forces(dry, s_x, s_y, v_w, 4000.0, 0.95))) == 0.0
+    forces, _ = tyre_forces(config, dry, 0.0, 0.0, [0.0] * 4)
+    assert max(abs(f) for pair in forces for f in pair) == 0.0
 
 
-def test_locked_wheel_force_opposes_sliding(config):
+def test_locked_wheel_force_opposes_sliding():
+    config = load_config(overrides={"tyre.lateral_force_factor": 1.0})
     dry = surface(config, "asphalt_dry")
-    s_x, s_y, v_w = combined_slip(10.0, 4.0, 0.0, 0.28, 0.1)
-    fx, fy = combined_forces(dry, s_x, s_y, v_w, 4000.0, 1.0)
-    assert math.hypot(s_x, s_y) == pytest.approx(1.0)
-    assert math.atan2(fy, fx) == pytest.approx(math.atan2(-4.0, -10.0))
+    forces, loads = tyre_forces(config, dry, 10.0, 4.0, [0.0] * 4)
+    for (fx, fy), fz in zip(forces, loads):
+        assert math.atan2(fy, fx) == pytest.approx(math.atan2(-4.0, -10.0))
+        assert math.hypot(fx, fy) == pytest.approx(dry.mu(1.0, math.hypot(10.0, 4.0)) * fz)

@@ -518,11 +518,6 @@ def spec_for(key: str, surfaces: Iterable[str] = (), scenarios: Iterable[str] = 
     return None
 
 
-def all_specs(flat: Mapping[str, Any]) -> list[ParamSpec]:
-    """Specs of every key a resolved configuration holds (for declaring ROS parameters)."""
-    return [s for s in (spec_for(k) for k in sorted(flat)) if s is not None]
-
-
 def load_flat(files: Iterable[Path] | None = None, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """config/*.yaml, then each of ``files`` on top (later files win), then ``overrides``."""
     flat: dict[str, Any] = {}

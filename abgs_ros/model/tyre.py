@@ -12,7 +12,11 @@ and Nielsen)::
     s   = hypot(s_x, s_y)
     F_x = -mu(s, v_w) F_z s_x / s,   F_y = -k_y mu(s, v_w) F_z s_y / s
 
-The linear lateral tyre of Eq. 4 is ``F_y = -C_a alpha``.
+and the linear lateral tyre of Eq. 4, ``F_y = -C_a alpha``, are evaluated per wheel
+inside ``VehicleModel.derivative`` (model/vehicle.py), written out there because
+it is the innermost loop of the simulation; this module holds the curve itself,
+its peak and its slope, which the controllers and the oracle use too.
+test/test_tyre.py checks the plant's own forces against this curve.
 """
 from __future__ import annotations
 
@@ -47,16 +51,6 @@ class Surface:
         return self.scale * (self.c1 * (1.0 - math.exp(-self.c2 * slip)) - self.c3 * slip) \
             * math.exp(-self.c4 * slip * speed_mps)
 
-    def mu_over_slip(self, slip: float, speed_mps: float) -> float:
-        """mu(min(s, 1), v) / s, finite as s -> 0 (limit k (C1 C2 - C3)), for the combined split.
-
-        Eq. 26 is a fit for 0 <= s <= 1 and turns negative beyond; a resultant slip
-        above 1 (a wheel spun faster than the ground moves, or sliding sideways past
-        90 degrees) keeps the full-slide friction mu(1, v)."""
-        if slip < 1e-9:
-            return self.scale * (self.c1 * self.c2 - self.c3)
-        return self.mu(slip if slip < 1.0 else 1.0, speed_mps) / slip
-
     def slope_at_zero(self) -> float:
         """d mu / d s at s = 0: the free-rolling slip stiffness per unit load, k (C1 C2 - C3)."""
         return self.scale * (self.c1 * self.c2 - self.c3)
@@ -90,35 +84,3 @@ def _peak(c1, c2, c3, c4, scale, v):
             fa = surface.mu(a, v)
     s = 0.5 * (lo + hi)
     return s, surface.mu(s, v)
-
-
-def combined_slip(v_wx: float, v_wy: float, omega: float, wheel_radius_m: float,
-                  min_speed_mps: float) -> tuple[float, float, float]:
-    """(s_x, s_y, v_w) of MODEL.md section 3; s_x is the braking slip lambda when alpha = 0."""
-    v_w = math.hypot(v_wx, v_wy)
-    denominator = v_w if v_w > min_speed_mps else min_speed_mps
-    return (v_wx - omega * wheel_radius_m) / denominator, v_wy / denominator, v_w
-
-
-def combined_forces(surface: Surface, s_x: float, s_y: float, v_w: float, f_z: float,
-                    lateral_factor: float) -> tuple[float, float]:
-    """(F_x, F_y) in the wheel frame, combined-slip Burckhardt (MODEL.md section 3).
-
-    The resultant force mu(s) F_z points against the slip vector; |F| <= mu_peak F_z
-    whenever k_y <= 1.  At s = 0 it is zero, and the small-slip slopes are
-    k (C1 C2 - C3) F_z longitudinally and k_y k (C1 C2 - C3) F_z laterally.
-    """
-    s = math.hypot(s_x, s_y)
-    g = surface.mu_over_slip(s, v_w) * f_z
-    return -g * s_x, -lateral_factor * g * s_y
-
-
-def linear_lateral_force(v_wx: float, v_wy: float, cornering_stiffness_npr: float,
-                         min_speed_mps: float) -> float:
-    """Eq. 4: F_y = -C_a alpha with alpha = atan(v_wy / v_wx) (small-angle form of Eq. 13)."""
-    return -cornering_stiffness_npr * math.atan2(v_wy, max(v_wx, min_speed_mps))
-
-
-def longitudinal_force(surface: Surface, slip: float, v_w: float, f_z: float) -> float:
-    """Eq. 26 alone: F_x = -sign(lambda) mu(|lambda|, v) F_z (the linear-tyre model's F_x)."""
-    return -math.copysign(surface.mu(abs(slip), v_w), slip) * f_z
