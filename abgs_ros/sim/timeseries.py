@@ -32,6 +32,7 @@ COLUMNS: tuple[str, ...] = tuple(
 class TimeSeries:
     def __init__(self):
         self.rows: list[list[float]] = []
+        self._arrays: tuple[int, dict[str, np.ndarray]] | None = None  # (rows then, columns)
 
     def append(self, sensors, slip: Sequence[float], torque: Sequence[float], correction: float,
                targets: Sequence[float]) -> None:
@@ -49,8 +50,11 @@ class TimeSeries:
         return len(self.rows)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        data = np.asarray(self.rows, dtype=np.float64).reshape(-1, len(COLUMNS))
-        return {name: data[:, j] for j, name in enumerate(COLUMNS)}
+        """Column name -> array; built once per length of the series, not per call."""
+        if self._arrays is None or self._arrays[0] != len(self.rows):
+            data = np.asarray(self.rows, dtype=np.float64).reshape(-1, len(COLUMNS))
+            self._arrays = (len(self.rows), {name: data[:, j] for j, name in enumerate(COLUMNS)})
+        return self._arrays[1]
 
     def wheels(self, prefix: str) -> np.ndarray:
         """(steps, 4) array of a per-wheel column group."""
