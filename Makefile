@@ -32,7 +32,7 @@ venv: $(STAMP)
 
 # 1. the interpreter: python3 -m venv; where Debian's python3-venv (ensurepip) is
 #    missing, a venv without pip plus the system pip installing pip into it.
-# 2. requirements.txt (ROS wheels, numpy, mcap, pytest, colcon, ...).
+# 2. requirements.txt (ROS wheels, numpy, numba, mcap, pytest, colcon, ...).
 # 3. this package, editable (pip's PEP 660 path): .venv/bin/abgs and the node
 #    scripts are written by pip from the entry points, so setup.cfg's
 #    [install] install_scripts (lib/abgs_ros, for colcon/ros2 run) does not

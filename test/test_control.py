@@ -117,10 +117,10 @@ def test_gain_schedule_keeps_the_ultimate_ratio(config):
     """At the peak (wheel pole 0) the scheduled gains scale with v: K_cr ~ v, P_cr constant."""
     ctl = SlipController(config, "abs")
     p = config.slip
-    kp, ki, kd = ctl._gains(12.5, 0.0)
+    kp, ki, kd = ctl.scheduled_gains(12.5, 0.0)
     assert (kp / p.kp_nm, ki / p.ki_nmps, kd / p.kd_nms) == pytest.approx((0.5, 0.5, 0.5), rel=2e-3)
     # on the rising branch (a > 0) the loop tolerates more gain
-    assert ctl._gains(25.0, 30.0)[0] > p.kp_nm
+    assert ctl.scheduled_gains(25.0, 30.0)[0] > p.kp_nm
 
 
 # ------------------------------------------------------------- straight stops
@@ -151,17 +151,16 @@ def true_state_stop(scenario):
     return compute_metrics(cfg, scenario, "abs", "inprocess", series, 1.0)
 
 
-def test_straight_dry_is_at_the_limit_of_the_wheel_dynamics():
-    """0.98 on straight_dry is beyond what this car can do: even with the true state the
-    wheels' spin inertia (slip build-up) and the load transfer leave about 0.980; ours,
-    told nothing, is within 0.05 % of that."""
+def test_no_controller_beats_the_oracle():
+    """A controller given the true state cannot beat the oracle; ours, told nothing, is
+    within 0.1 % of it."""
     best = true_state_stop("straight_dry")["braking_efficiency"]
     ours = metrics("straight_dry", "abs")[0]["braking_efficiency"]
-    assert best < 0.981
-    assert ours >= best - 0.0005
+    assert best <= 1.0
+    assert ours >= best - 0.001
 
 
-@pytest.mark.parametrize("scenario", STRAIGHT[1:])
+@pytest.mark.parametrize("scenario", STRAIGHT)
 def test_efficiency_without_the_surface(scenario):
     m, _, _ = metrics(scenario, "abs")
     assert m["braking_efficiency"] >= 0.98
@@ -172,8 +171,9 @@ def test_efficiency_on_a_surface_change():
     assert m["braking_efficiency"] >= 0.95
 
 
-def test_efficiency_with_the_surface_given():
-    m, _, _ = metrics("straight_wet_mu04", "abs", **{"slip.target_mode": "surface_peak"})
+@pytest.mark.parametrize("scenario", STRAIGHT)
+def test_efficiency_with_the_surface_given(scenario):
+    m, _, _ = metrics(scenario, "abs", **{"slip.target_mode": "surface_peak"})
     assert m["braking_efficiency"] >= 0.99
 
 

@@ -55,6 +55,47 @@ def test_locked_wheel_reference():
     assert distance == pytest.approx(115.1, abs=0.2)
 
 
+@pytest.mark.parametrize("scenario", ["straight_dry", "straight_wet_mu04"])
+def test_oracle_against_scipy(config, scenario):
+    """The oracle's stop as one ODE solved by scipy (LSODA, tight tolerances): speed v, the
+    actuator's torque T driven by the request r(t), and
+
+        v' = -min(g mu_max(v), 4 T / (r_w m)),   T' = clip((min(r, T_b) - T) / tau_b, +-dT_max)
+
+    with mu_max(v) by bounded minimisation of the surface curve, independent of the
+    oracle's peak table and of the actuator's closed form."""
+    from scipy.integrate import solve_ivp
+
+    from abgs_ros.sim.oracle import oracle_stop
+    from abgs_ros.sim.scenario import Driver
+    sc = config.scenario(scenario)
+    sf = Surface.from_params(config.surfaces[sc.surface_left])
+    a, v = config.actuator, config.vehicle
+    driver = Driver.for_scenario(config, sc)
+
+    def mu_max(speed):
+        return -minimize_scalar(lambda s: -sf.mu(s, speed), bounds=(0, 1), method="bounded",
+                                options={"xatol": 1e-10}).fun
+
+    def rhs(t, y):
+        speed, torque, _ = y
+        request = min(driver.brake_request(t), a.max_torque_nm)
+        rate = min(max((request - torque) / a.time_constant_s, -a.rate_limit_nmps), a.rate_limit_nmps)
+        decel = min(v.gravity_mps2 * mu_max(max(speed, 0.0)), 4.0 * torque / (v.wheel_radius_m * v.mass_kg))
+        return [-decel, rate, speed]
+
+    stop = lambda t, y: y[0]  # noqa: E731
+    stop.terminal, stop.direction = True, -1
+    t0 = sc.brake_onset_s
+    sol = solve_ivp(rhs, (t0, t0 + 30.0), [sc.initial_speed_mps, 0.0, 0.0], method="LSODA",
+                    events=stop, rtol=1e-9, atol=1e-9, max_step=1e-3)
+    reference_distance, reference_time = sol.y_events[0][0][2], sol.t_events[0][0] - t0
+    limit = oracle_stop(config, sc)
+    assert limit.distance_m == pytest.approx(reference_distance, rel=2e-4)
+    assert limit.time_s == pytest.approx(reference_time, rel=2e-4)
+    assert limit.distance_m > ideal_stop(sf, sc.initial_speed_mps, v.gravity_mps2).distance_m
+
+
 @pytest.mark.parametrize("scenario", ["straight_dry", "straight_wet", "split_mu"])
 def test_oracle_between_ideal_and_every_mode(config, scenario):
     for mode in ("none", "abs", "steer", "integrated"):

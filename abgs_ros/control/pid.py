@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..jit import njit
+
 
 @dataclass
 class PID:
@@ -41,20 +43,12 @@ class PID:
         """One sample: returns the output clipped to [lower, upper].  The integral stays in
         ``integral_limits`` (default: [lower, upper] less the feed-forward)."""
         kp, ki, kd = (self.kp, self.ki, self.kd) if gains is None else gains
-        h = self.period_s
         previous = error if self.last_error is None else self.last_error
-        tf = self.derivative_filter_s
-        self.derivative = (tf * self.derivative + (error - previous)) / (tf + h)
-        self.last_error = error
-        unclipped = feedforward + self.integral + scale * (kp * error + kd * self.derivative)
-        output = min(max(unclipped, lower), upper)
-        pushes_out = (unclipped > upper and error > 0.0) or (unclipped < lower and error < 0.0)
-        if not pushes_out:
-            self.integral += scale * ki * h * error
-        # the integral alone never holds the output outside its range
         lo, hi = (lower - feedforward, upper - feedforward) if integral_limits is None else integral_limits
-        if hi >= lo:
-            self.integral = min(max(self.integral, lo), hi)
+        output, self.integral, self.derivative = pid_update(
+            self.integral, self.derivative, previous, error, lower, upper, scale, feedforward,
+            kp, ki, kd, self.derivative_filter_s, self.period_s, lo, hi)
+        self.last_error = error
         return output
 
     def track(self, sent: float, computed: float) -> None:
@@ -62,3 +56,19 @@ class PID:
         (a limit the PID does not know of, e.g. a rate limit); move the integral so the
         next output continues from what was sent."""
         self.integral += sent - computed
+
+
+@njit(cache=True)
+def pid_update(integral, derivative, previous_error, error, lower, upper, scale, feedforward,
+               kp, ki, kd, filter_s, period_s, integral_low, integral_high):
+    """One sample of the PID above: (output, integral, derivative) after it."""
+    derivative = (filter_s * derivative + (error - previous_error)) / (filter_s + period_s)
+    unclipped = feedforward + integral + scale * (kp * error + kd * derivative)
+    output = min(max(unclipped, lower), upper)
+    pushes_out = (unclipped > upper and error > 0.0) or (unclipped < lower and error < 0.0)
+    if not pushes_out:
+        integral += scale * ki * period_s * error
+    # the integral alone never holds the output outside its range
+    if integral_high >= integral_low:
+        integral = min(max(integral, integral_low), integral_high)
+    return output, integral, derivative

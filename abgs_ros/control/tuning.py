@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from ..jit import njit
 from ..model.params import Config, ConfigError, load_config, parse_override
 from ..model.tyre import Surface
 from ..model.vehicle import OMEGA, TORQUE, Road, VehicleModel
@@ -193,36 +194,53 @@ class LinearLoop:
 
     def discrete(self) -> tuple[float, float, float, float]:
         """(n1, n0, alpha, beta) of G(z) = (n1 z + n0) / ((z - alpha)(z - beta))."""
-        h, a, p = self.h, self.a, 1.0 / self.tau
-
-        def phi(q):  # (1 - e^(-q h)) / q, -> h as q -> 0
-            return h if abs(q * h) < 1e-12 else -math.expm1(-q * h) / q
-
-        if abs(p - a) < 1e-6 * p:  # double pole: step off it (the partial fractions need p != a)
-            a = p * (1.0 - 1e-6)
-        alpha, beta = math.exp(-a * h), math.exp(-p * h)
-        c = self.b / self.tau
-        n1 = c / (p - a) * (phi(a) - phi(p))
-        n0 = c / (p - a) * (phi(p) * alpha - phi(a) * beta)
-        return n1, n0, alpha, beta
+        return loop_discrete(self.b, self.a, self.tau, self.h)
 
     def ultimate(self) -> tuple[float, float]:
         """(K_cr, P_cr) of the P-only loop: the smallest gain putting a closed-loop pole on
         the unit circle (complex pair, or z = -1 with period 2 h)."""
-        n1, n0, alpha, beta = self.discrete()
-        candidates = []
-        if n0 > 0.0:
-            k = (1.0 - alpha * beta) / n0
-            c = (alpha + beta - k * n1) / 2.0
-            if k > 0.0 and abs(c) < 1.0:
-                candidates.append((k, 2.0 * math.pi * self.h / math.acos(c)))
-        if n1 > n0:
-            k = (1.0 + alpha) * (1.0 + beta) / (n1 - n0)
-            if k > 0.0:
-                candidates.append((k, 2.0 * self.h))
-        if not candidates:
+        k_cr, p_cr = loop_ultimate(self.b, self.a, self.tau, self.h)
+        if not math.isfinite(k_cr):
             raise RuntimeError("the linearised slip loop has no finite ultimate gain")
-        return min(candidates)
+        return k_cr, p_cr
+
+
+@njit(cache=True)
+def _phi(q, h):
+    """(1 - e^(-q h)) / q, -> h as q -> 0."""
+    return h if abs(q * h) < 1e-12 else -math.expm1(-q * h) / q
+
+
+@njit(cache=True)
+def loop_discrete(b, a, tau, h):
+    """:meth:`LinearLoop.discrete`, compiled: the slip controller schedules its gains with it."""
+    p = 1.0 / tau
+    if abs(p - a) < 1e-6 * p:  # double pole: step off it (the partial fractions need p != a)
+        a = p * (1.0 - 1e-6)
+    alpha, beta = math.exp(-a * h), math.exp(-p * h)
+    c = b / tau
+    n1 = c / (p - a) * (_phi(a, h) - _phi(p, h))
+    n0 = c / (p - a) * (_phi(p, h) * alpha - _phi(a, h) * beta)
+    return n1, n0, alpha, beta
+
+
+@njit(cache=True)
+def loop_ultimate(b, a, tau, h):
+    """:meth:`LinearLoop.ultimate`, compiled; (nan, nan) when there is no finite K_cr."""
+    n1, n0, alpha, beta = loop_discrete(b, a, tau, h)
+    best_k, best_p = math.inf, math.inf
+    if n0 > 0.0:
+        k = (1.0 - alpha * beta) / n0
+        c = (alpha + beta - k * n1) / 2.0
+        if k > 0.0 and abs(c) < 1.0:
+            best_k, best_p = k, 2.0 * math.pi * h / math.acos(c)
+    if n1 > n0:
+        k = (1.0 + alpha) * (1.0 + beta) / (n1 - n0)
+        if k > 0.0 and (k < best_k or (k == best_k and 2.0 * h < best_p)):
+            best_k, best_p = k, 2.0 * h
+    if not math.isfinite(best_k):
+        return math.nan, math.nan
+    return best_k, best_p
 
 
 def analytic_ultimate(config: Config, point: BenchPoint) -> tuple[float, float]:

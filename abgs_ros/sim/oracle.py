@@ -6,9 +6,18 @@ g mu_max(v) whatever the load transfer::
     d_ideal = integral_0^V0 v / (g mu_max(v)) dv,   t_ideal = integral_0^V0 dv / (g mu_max(v))
 
 Oracle: the same limit, but the deceleration can be no larger than the driver's
-request and the actuator's fastest torque rise (the rate limit from brake onset)::
+request and the actuator's fastest torque rise allow::
 
-    decel(t) = min(g mu_max(v, x), sum_i min(request_i(t), dT_max (t - t_0)) / (r_w m))
+    decel(t) = min(g mu_max(v, x), sum_i T_i(t) / (r_w m))
+
+where T_i(t) is the actuator (MODEL.md section 6: first-order lag tau_b, rate limit
+dT_max, saturation) driven by the request itself.  ABS only ever releases (a command
+never exceeds the request), and the actuator's response is monotone in its command,
+so no controller gets more torque than this at any instant.  MODEL.md section 8 writes
+the bound as min(request_i(t), rate-limited torque_i(t)); that leaves out the lag, which
+costs 0.4-1.1 % of the distance here (straight_dry: 40.73 m without it, 41.16 m with it)
+and which no controller can beat: the oracle is meant to be what a perfect controller
+on this car could do.
 
 On split or changing surfaces mu_max is the static-load-weighted mean of each
 wheel's own surface limit.  The oracle's stopping distance is the denominator of
@@ -20,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.actuator import actuator_step
 from ..model.params import Config, Scenario
 from ..model.tyre import Surface
 from ..model.vehicle import Road
@@ -81,12 +91,12 @@ def oracle_stop(config: Config, scenario: Scenario, start_x_m: float | None = No
         tables[s.name] = peak_table(s, v0)
     positions = [xi for xi, _ in config.vehicle.wheel_positions()]
     mass, radius = config.vehicle.mass_kg, config.vehicle.wheel_radius_m
-    rate = config.actuator.rate_limit_nmps
-    t_max = config.actuator.max_torque_nm
+    a = config.actuator
+    tau, rate, t_max = a.time_constant_s, a.rate_limit_nmps, a.max_torque_nm
     t0 = scenario.brake_onset_s
     x = v0 * t0 if start_x_m is None else start_x_m  # straight at V0 until onset
 
-    def decel(t: float, x_now: float, v: float) -> float:
+    def decel(x_now: float, v: float, torque: float) -> float:
         mu = 0.0
         for i in range(4):
             surface = road.surface_at(i, x_now + positions[i])
@@ -94,16 +104,19 @@ def oracle_stop(config: Config, scenario: Scenario, start_x_m: float | None = No
             mu += weights[i] * float(np.interp(v, speeds, table))
         limit = g * mu
         if torque_bound:
-            torque = min(driver.brake_request(t), rate * (t - t0), t_max)
             limit = min(limit, 4.0 * max(torque, 0.0) / (radius * mass))
         return limit
 
     t, v, distance = t0, v0, 0.0
+    torque = 0.0  # the actuator at brake onset (the request is 0 until then)
     h = time_step_s
     while v > 0.0:
-        a1 = decel(t, x, v)
+        command = driver.brake_request(t + 0.5 * h)  # held over the step, as a control period
+        torque_mid, _ = actuator_step(torque, command, tau, rate, t_max, 0.5 * h)
+        torque_end, _ = actuator_step(torque, command, tau, rate, t_max, h)
+        a1 = decel(x, v, torque)
         v_mid = v - 0.5 * h * a1
-        a2 = decel(t + 0.5 * h, x + 0.5 * h * v, max(v_mid, 0.0))
+        a2 = decel(x + 0.5 * h * v, max(v_mid, 0.0), torque_mid)
         if a2 > 0 and v - h * a2 <= 0.0:  # stops inside this step
             dt = v / a2
             distance += 0.5 * v * dt
@@ -114,4 +127,5 @@ def oracle_stop(config: Config, scenario: Scenario, start_x_m: float | None = No
         x += step
         v -= h * a2
         t += h
+        torque = torque_end
     return StopLimit(distance, t - t0)

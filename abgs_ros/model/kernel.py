@@ -1,0 +1,291 @@
+"""The plant's equations as compiled kernels: the one implementation of the physics.
+
+:class:`abgs_ros.model.vehicle.VehicleModel` is the interface (parameters by name,
+lists in and out); this module is what it runs.  The equations are those of
+``vehicle.py``'s docstring (MODEL.md sections 3-6).  They are written over flat float64
+arrays so that numba can compile them (``@njit``), because a 1 kHz lockstep leaves the
+physics a few tens of microseconds per control period, which interpreted Python needs
+for a single derivative (see :mod:`abgs_ros.jit`).
+
+Layouts (all float64):
+
+* state ``y`` (24): see the index constants below (``vehicle.py`` re-exports them);
+* parameters ``p``: the ``P_*`` indices, filled by ``VehicleModel``;
+* road ``road``: three surfaces (left, right, after) of ``SURFACE_SIZE`` numbers
+  (scale, C1, C2, C3, C4), then ``R_*`` scalars.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..jit import njit
+
+# State layout (indices into the state vector).
+X, Y, PSI, VX, VY, R = range(6)
+OMEGA = 6          # 6..9   wheel spin, rad/s
+TORQUE = 10        # 10..13 applied brake torque, N m
+AX_F, AY_F = 14, 15  # filtered accelerations feeding load transfer, m/s^2
+Z, ZD, TH, THD, ZUF, ZUFD, ZUR, ZURD = range(16, 24)
+STATE_SIZE = 24
+
+# Parameter vector layout.
+(P_M, P_G, P_H, P_LF, P_LR, P_L, P_TW, P_IZZ, P_IYY, P_IW, P_RW, P_MS, P_MUF, P_MUR,
+ P_DRAG, P_FROLL, P_KY, P_VEPS, P_CAF, P_CAR, P_KSF, P_KSR, P_CSF, P_CSR, P_KTF, P_KTR,
+ P_TAU_LT, P_ROLL_F, P_TAU_B, P_RATE_B, P_TMAX, P_STATIC_F, P_STATIC_R, P_MAX_SUBSTEP,
+ P_STIFFNESS, P_HEUN, P_HALF_CAR, P_LINEAR) = range(38)
+P_WHEEL_X = 38     # 38..41 wheel x positions (FL, FR, RL, RR), m
+P_WHEEL_Y = 42     # 42..45 wheel y positions, m
+P_SIZE = 46
+
+# Road layout.
+SURFACE_SIZE = 5   # scale, C1, C2, C3, C4
+LEFT, RIGHT, AFTER = 0, SURFACE_SIZE, 2 * SURFACE_SIZE
+R_HAS_AFTER, R_CHANGE_X, R_BUMP_HEIGHT, R_BUMP_X, R_MAX_SLOPE = range(15, 20)
+ROAD_SIZE = 20
+
+#: rows of the ``forces`` output of :func:`derivative`: 4 wheels (F_x, F_y wheel frame), then (a_x, a_y)
+FORCE_ROWS = 5
+
+
+@njit(cache=True)
+def surface_offset(road, wheel, x_m):
+    """Where in ``road`` the surface under ``wheel`` at longitudinal position ``x_m`` starts."""
+    if road[R_HAS_AFTER] > 0.0 and x_m >= road[R_CHANGE_X]:
+        return AFTER
+    return LEFT if wheel % 2 == 0 else RIGHT
+
+
+@njit(cache=True)
+def height_at(road, x_m):
+    """z_r(x): a step of the bump height at the bump position (flat when 0)."""
+    if road[R_BUMP_HEIGHT] != 0.0 and x_m >= road[R_BUMP_X]:
+        return road[R_BUMP_HEIGHT]
+    return 0.0
+
+
+@njit(cache=True)
+def normal_loads(y, p, road, out):
+    """F_z of FL, FR, RL, RR into ``out`` (N), never negative (a lifted wheel carries nothing)."""
+    if p[P_HALF_CAR] > 0.0:
+        c = math.cos(y[PSI])
+        front = p[P_STATIC_F] + p[P_KTF] * (height_at(road, y[X] + p[P_LF] * c) - y[ZUF])
+        rear = p[P_STATIC_R] + p[P_KTR] * (height_at(road, y[X] - p[P_LR] * c) - y[ZUR])
+    else:
+        pitch = p[P_M] * y[AX_F] * p[P_H] / p[P_L]
+        front = p[P_STATIC_F] - pitch
+        rear = p[P_STATIC_R] + pitch
+    lateral = p[P_M] * y[AY_F] * p[P_H] / p[P_TW]  # a_y > 0 (left turn) loads the right wheels
+    lf = p[P_ROLL_F] * lateral
+    lr = (1.0 - p[P_ROLL_F]) * lateral
+    out[0] = max(0.5 * front - lf, 0.0)
+    out[1] = max(0.5 * front + lf, 0.0)
+    out[2] = max(0.5 * rear - lr, 0.0)
+    out[3] = max(0.5 * rear + lr, 0.0)
+
+
+@njit(cache=True)
+def derivative(y, command, steer_rad, p, road, dy, forces):
+    """dy/dt into ``dy``; ``command`` is already saturated to [0, T_b].  ``forces`` gets the
+    wheel-frame (F_x, F_y) of each tyre and the body (a_x, a_y)."""
+    psi, vx, vy, r = y[PSI], y[VX], y[VY], y[R]
+    cos_psi, sin_psi = math.cos(psi), math.sin(psi)
+    cos_d, sin_d = math.cos(steer_rad), math.sin(steer_rad)
+    fz_all = np.empty(4)
+    normal_loads(y, p, road, fz_all)
+    rw, v_eps, k_y = p[P_RW], p[P_VEPS], p[P_KY]
+    linear = p[P_LINEAR] > 0.0
+    for j in range(STATE_SIZE):
+        dy[j] = 0.0
+    fx_sum = 0.0
+    fy_sum = 0.0
+    mz = 0.0
+    for i in range(4):
+        xi, yi = p[P_WHEEL_X + i], p[P_WHEEL_Y + i]
+        u = vx - r * yi
+        w = vy + r * xi
+        if i < 2:
+            vwx = u * cos_d + w * sin_d
+            vwy = w * cos_d - u * sin_d
+        else:
+            vwx, vwy = u, w
+        omega = y[OMEGA + i]
+        if omega < 0.0:
+            omega = 0.0
+        k = surface_offset(road, i, y[X] + xi * cos_psi - yi * sin_psi)
+        scale, c1, c2, c3, c4 = road[k], road[k + 1], road[k + 2], road[k + 3], road[k + 4]
+        fz = fz_all[i]
+        v_w = math.hypot(vwx, vwy)
+        denominator = v_w if v_w > v_eps else v_eps
+        s_x = (vwx - omega * rw) / denominator
+        if linear:
+            s_abs = s_x if s_x >= 0.0 else -s_x
+            if s_abs > 1.0:
+                s_abs = 1.0
+            mu = scale * (c1 * (1.0 - math.exp(-c2 * s_abs)) - c3 * s_abs) * math.exp(-c4 * s_abs * v_w)
+            fxw = -mu * fz if s_x >= 0.0 else mu * fz
+            c_a = p[P_CAF] if i < 2 else p[P_CAR]
+            fyw = -c_a * math.atan2(vwy, vwx if vwx > v_eps else v_eps)
+        else:
+            s_y = vwy / denominator
+            s = math.hypot(s_x, s_y)
+            # mu(s, v_w) / s, Eq. 26, with its finite limit at s = 0
+            if s < 1e-9:
+                gain = scale * (c1 * c2 - c3) * fz
+            else:
+                sc = s if s < 1.0 else 1.0  # Eq. 26 holds on [0, 1]; full slide beyond
+                gain = scale * (c1 * (1.0 - math.exp(-c2 * sc)) - c3 * sc) * math.exp(-c4 * sc * v_w) / s * fz
+            fxw = -gain * s_x
+            fyw = -k_y * gain * s_y
+        if i < 2:
+            fx = fxw * cos_d - fyw * sin_d
+            fy = fxw * sin_d + fyw * cos_d
+        else:
+            fx, fy = fxw, fyw
+        fx_sum += fx
+        fy_sum += fy
+        mz += xi * fy - yi * fx
+        torque = y[TORQUE + i]
+        net = -fxw * rw - torque
+        if omega > 0.0 or net > 0.0:
+            dy[OMEGA + i] = net / p[P_IW]
+        # else: locked and the brake holds the tyre torque: omega stays 0
+        rate = (command[i] - torque) / p[P_TAU_B]
+        if rate > p[P_RATE_B]:
+            rate = p[P_RATE_B]
+        elif rate < -p[P_RATE_B]:
+            rate = -p[P_RATE_B]
+        dy[TORQUE + i] = rate
+        forces[i, 0] = fxw
+        forces[i, 1] = fyw
+    m = p[P_M]
+    if p[P_DRAG] != 0.0 or p[P_FROLL] != 0.0:
+        fx_sum -= p[P_DRAG] * vx * abs(vx) + p[P_FROLL] * m * p[P_G] * min(1.0, vx / v_eps)
+    ax = fx_sum / m
+    ay = fy_sum / m
+    dy[X] = vx * cos_psi - vy * sin_psi
+    dy[Y] = vx * sin_psi + vy * cos_psi
+    dy[PSI] = r
+    dy[VX] = ax + r * vy
+    dy[VY] = ay - r * vx
+    dy[R] = mz / p[P_IZZ]
+    dy[AX_F] = (ax - y[AX_F]) / p[P_TAU_LT]
+    dy[AY_F] = (ay - y[AY_F]) / p[P_TAU_LT]
+    if p[P_HALF_CAR] > 0.0:
+        _suspension(y, p, road, dy, ax, cos_psi)
+    forces[4, 0] = ax
+    forces[4, 1] = ay
+
+
+@njit(cache=True)
+def _suspension(y, p, road, dy, ax, cos_psi):
+    """Vertical half-car about static equilibrium; theta positive nose down."""
+    lf, lr = p[P_LF], p[P_LR]
+    z, zd, th, thd = y[Z], y[ZD], y[TH], y[THD]
+    zuf, zufd, zur, zurd = y[ZUF], y[ZUFD], y[ZUR], y[ZURD]
+    f_front = p[P_KSF] * (zuf - (z - lf * th)) + p[P_CSF] * (zufd - (zd - lf * thd))
+    f_rear = p[P_KSR] * (zur - (z + lr * th)) + p[P_CSR] * (zurd - (zd + lr * thd))
+    zrf = height_at(road, y[X] + lf * cos_psi)
+    zrr = height_at(road, y[X] - lr * cos_psi)
+    dy[Z] = zd
+    dy[ZD] = (f_front + f_rear) / p[P_MS]
+    dy[TH] = thd
+    dy[THD] = (-lf * f_front + lr * f_rear - p[P_MS] * ax * p[P_H]) / p[P_IYY]
+    dy[ZUF] = zufd
+    dy[ZUFD] = (-f_front + p[P_KTF] * (zrf - zuf)) / p[P_MUF]
+    dy[ZUR] = zurd
+    dy[ZURD] = (-f_rear + p[P_KTR] * (zrr - zur)) / p[P_MUR]
+
+
+@njit(cache=True)
+def substeps(y, period_s, p, road):
+    """How many substeps ``period_s`` needs at this state for stable wheel spin.
+
+    Bounds the fastest rolling wheel's spin eigenvalue from above with the largest load,
+    the stiffest surface and the slowest wheel centre (a locked wheel is held by the
+    constraint, not by the integrator, and does not count)."""
+    rolling = False
+    for i in range(4):
+        if y[OMEGA + i] > 0.0:
+            rolling = True
+    if not rolling:
+        return max(1, math.ceil(period_s / p[P_MAX_SUBSTEP] - 1e-9))
+    slowest = abs(y[VX]) - abs(y[R]) * 0.5 * p[P_TW]
+    if slowest < p[P_VEPS]:
+        slowest = p[P_VEPS]
+    loads = np.empty(4)
+    normal_loads(y, p, road, loads)
+    stiffest = p[P_RW] * p[P_RW] * loads.max() * road[R_MAX_SLOPE] / (p[P_IW] * slowest)
+    h = min(p[P_MAX_SUBSTEP], p[P_STIFFNESS] / stiffest)
+    return max(1, math.ceil(period_s / h - 1e-9))
+
+
+@njit(cache=True)
+def advance(y0, command, steer_rad, period_s, p, road):
+    """Integrate from t to t + period_s with the inputs held (zero-order hold); Heun's
+    two-stage or the classical four-stage Runge-Kutta method, the lock constraint
+    (omega >= 0) applied after every substep.  Returns the new state."""
+    n = substeps(y0, period_s, p, road)
+    h = period_s / n
+    size = STATE_SIZE if p[P_HALF_CAR] > 0.0 else Z  # quasi-static: no suspension states
+    y = y0.copy()
+    stage = y0.copy()
+    k1, k2, k3, k4 = np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE)
+    forces = np.empty((FORCE_ROWS, 2))
+    heun = p[P_HEUN] > 0.0
+    for _ in range(n):
+        derivative(y, command, steer_rad, p, road, k1, forces)
+        if heun:
+            for j in range(size):
+                stage[j] = y[j] + h * k1[j]
+            derivative(stage, command, steer_rad, p, road, k2, forces)
+            for j in range(size):
+                y[j] = y[j] + 0.5 * h * (k1[j] + k2[j])
+        else:
+            for j in range(size):
+                stage[j] = y[j] + 0.5 * h * k1[j]
+            derivative(stage, command, steer_rad, p, road, k2, forces)
+            for j in range(size):
+                stage[j] = y[j] + 0.5 * h * k2[j]
+            derivative(stage, command, steer_rad, p, road, k3, forces)
+            for j in range(size):
+                stage[j] = y[j] + h * k3[j]
+            derivative(stage, command, steer_rad, p, road, k4, forces)
+            for j in range(size):
+                y[j] = y[j] + h / 6.0 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
+        for i in range(OMEGA, OMEGA + 4):
+            if y[i] < 0.0:
+                y[i] = 0.0  # a wheel never spins backwards under a brake
+    return y
+
+
+@njit(cache=True)
+def true_slip(y, steer_rad, p, out):
+    """Longitudinal slip s_x of each wheel (the physics' own value, for diagnostics)."""
+    for i in range(4):
+        xi, yi = p[P_WHEEL_X + i], p[P_WHEEL_Y + i]
+        u, w = y[VX] - y[R] * yi, y[VY] + y[R] * xi
+        d = steer_rad if i < 2 else 0.0
+        vwx = u * math.cos(d) + w * math.sin(d)
+        vwy = w * math.cos(d) - u * math.sin(d)
+        v_w = math.hypot(vwx, vwy)
+        out[i] = (vwx - max(y[OMEGA + i], 0.0) * p[P_RW]) / max(v_w, p[P_VEPS])
+
+
+_warm = False
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) every kernel now, so that the first control
+    period of a run does not pay for it.  Once per process."""
+    global _warm
+    if _warm:
+        return
+    y, p, road = np.zeros(STATE_SIZE), np.ones(P_SIZE), np.zeros(ROAD_SIZE)
+    command, out = np.zeros(4), np.empty(4)
+    normal_loads(y, p, road, out)
+    derivative(y, command, 0.0, p, road, np.empty(STATE_SIZE), np.empty((FORCE_ROWS, 2)))
+    advance(y, command, 0.0, 1e-3, p, road)
+    true_slip(y, 0.0, p, out)
+    _warm = True
