@@ -37,6 +37,8 @@ venv: $(STAMP)
 #    scripts are written by pip from the entry points, so setup.cfg's
 #    [install] install_scripts (lib/abgs_ros, for colcon/ros2 run) does not
 #    apply, and the code is this tree's: edits need no reinstall.
+# 4. the compiled kernels (abgs_ros/jit.py) into numba's cache, so that no run
+#    or node pays the first compile (about 7 s).
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@set -e; \
 	if [ ! -x "$(VPY)" ]; then \
@@ -55,6 +57,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	fi
 	$(PIP) install -r requirements.txt
 	$(PIP) install --no-deps -e .
+	$(VPY) -m abgs_ros.jit
 	@for s in $(SCRIPTS); do \
 	  test -x "$(VENV)/bin/$$s" || { echo "make: $(VENV)/bin/$$s was not installed" >&2; exit 1; }; \
 	done

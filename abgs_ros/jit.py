@@ -29,3 +29,29 @@ except ImportError:  # pragma: no cover - exercised with ABGS_NO_JIT=1
     JIT = False
 
 __all__ = ["JIT", "njit"]
+
+
+def compile_all() -> float:
+    """Compile every kernel into numba's cache now; returns the seconds it took."""
+    import time
+
+    from .control.slip import SlipController
+    from .model.params import load_config
+    from .model.vehicle import Road, VehicleModel
+    from .sim.engine import make_controllers
+    from .sim.oracle import oracle_stop
+    start = time.perf_counter()
+    config = load_config()
+    scenario = config.scenario("straight_dry")
+    VehicleModel(config, Road.for_scenario(config, scenario))
+    SlipController(config, "integrated")
+    make_controllers(config, "straight_dry", "integrated", 0.0)
+    oracle_stop(config, scenario, time_step_s=0.1)
+    return time.perf_counter() - start
+
+
+if __name__ == "__main__":
+    if not JIT:
+        print("abgs_ros.jit: numba not in use (ABGS_NO_JIT set or numba missing); nothing to compile")
+    else:
+        print(f"abgs_ros.jit: kernels compiled and cached in {compile_all():.1f} s")

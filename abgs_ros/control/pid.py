@@ -29,6 +29,10 @@ class PID:
     derivative: float = 0.0
     last_error: float | None = None
 
+    def __post_init__(self):
+        # compile (or load) the kernel now rather than in the first control period
+        pid_update(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 0.01, 0.001, -1.0, 1.0)
+
     def reset(self, output: float, error: float = 0.0, scale: float = 1.0, feedforward: float = 0.0,
               gains: tuple[float, float, float] | None = None) -> None:
         """Start so that the next output equals ``output`` (bumpless transfer)."""

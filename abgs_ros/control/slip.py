@@ -75,6 +75,8 @@ from .tuning import LinearLoop
 
 _TARGET_MODES = {"fixed": k.TARGET_FIXED, "surface_peak": k.TARGET_SURFACE_PEAK,
                  "estimated_peak": k.TARGET_ESTIMATED_PEAK}
+_WARM = False  # the kernels are compiled in this process
+
 _SCHEDULES = {"none": k.SCHEDULE_NONE, "speed": k.SCHEDULE_SPEED, "speed_surface": k.SCHEDULE_SPEED_SURFACE}
 
 
@@ -150,6 +152,23 @@ class SlipController:
         self.targets = [p.target_slip] * 4
         self._slip = np.zeros(4)
         self._command = np.zeros(4)
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Compile (or load from numba's cache) the kernels now, on copies of the state:
+        the first control period must not pay for it (the graph's plant gives a
+        controller ``plant.fallback_timeout_s`` per step)."""
+        global _WARM
+        if _WARM:
+            return
+        f = self.fits
+        c, w, g = self.config_vector, self.wheel_state.copy(), self.state.copy()
+        arrays = [a.copy() for a in (f.s11, f.s12, f.s1y, f.s22, f.s2y, f.syy, f.weight, f.grid, f.fitted,
+                                     f.has_fit, f.resets)]
+        k.step(c, w, g, self.curves.copy(), arrays[9], 100.0, 100.0, 100.0, 100.0, 25.0, 0.0, 0.0,
+               100.0, 100.0, 100.0, 100.0, np.zeros(4), np.zeros(4))
+        k.learn(c, w, g, *arrays)
+        _WARM = True
 
     @property
     def active(self) -> list[bool]:
