@@ -266,8 +266,8 @@ def build(out: Path, jobs: int, keep: Path | None, say=print) -> Path:
       f"{config.scenario('straight_dry').brake_request_nm:g} N m per wheel, ramped in "
       f"{config.scenario('straight_dry').brake_ramp_s:g} s); stopping distances and times are measured "
       "from brake onset. *Ideal*: every wheel at the friction peak from the first instant; *oracle*: the "
-      "ideal limited also by the driver's request and the actuator's torque rise (the denominator of "
-      "braking efficiency); *locked*: four locked wheels sliding at μ(λ = 1, v) from the first instant.")
+      "ideal limited also by the driver's request and the actuator's response to it, lag and rate limit "
+      "(the denominator of braking efficiency); *locked*: four locked wheels sliding at μ(λ = 1, v) from the first instant.")
     w("")
 
     # Fig. 8 numbers
