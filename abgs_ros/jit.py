@@ -5,12 +5,39 @@ fit (:mod:`abgs_ros.control.estimator`) run once or more per 1 ms control period
 lockstep leaves them microseconds, which interpreted Python cannot give.  numba is a
 performance dependency, not a correctness one: with ``ABGS_NO_JIT=1`` (or numba not
 installed) the same functions run interpreted, much slower, with the same equations.
-Compiled code is cached next to the sources (numba's ``cache=True``; numba falls back
-to a per-user cache where that is not writable).
+Compiled code is cached (numba's ``cache=True``) in a directory named after a hash of
+every kernel source file, ``$XDG_CACHE_HOME/abgs_ros/numba-<hash>`` (``~/.cache`` by
+default): numba keys a cached function on its own file only, so a kernel that calls
+into another module would otherwise keep running the callee's old code after an edit.
+Set ``NUMBA_CACHE_DIR`` to choose the directory yourself.
 """
 from __future__ import annotations
 
+import hashlib
 import os
+from pathlib import Path
+
+#: the modules whose functions are compiled (and may call each other)
+KERNEL_SOURCES = ("jit.py", "model/kernel.py", "model/actuator.py", "control/pid.py",
+                  "control/estimator.py", "control/tuning.py", "control/slip_kernel.py")
+
+
+def _cache_dir() -> Path:
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for name in KERNEL_SOURCES:
+        digest.update(name.encode() + b"\0" + (root / name).read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "abgs_ros" / f"numba-{digest.hexdigest()[:16]}"
+
+
+if "NUMBA_CACHE_DIR" not in os.environ:  # read by numba when it is first imported
+    try:
+        _dir = _cache_dir()
+        _dir.mkdir(parents=True, exist_ok=True)
+        os.environ["NUMBA_CACHE_DIR"] = str(_dir)
+    except OSError:  # no writable cache home: numba's own default (next to the sources)
+        pass
 
 
 def _interpreted(*args, **kwargs):
@@ -28,7 +55,7 @@ except ImportError:  # pragma: no cover - exercised with ABGS_NO_JIT=1
     njit = _interpreted
     JIT = False
 
-__all__ = ["JIT", "njit"]
+__all__ = ["JIT", "KERNEL_SOURCES", "njit"]
 
 
 def compile_all() -> float:

@@ -27,3 +27,13 @@ def test_interpreted_run_equals_the_compiled_one(tmp_path):
     # straight ahead every transcendental the two share gives the same double; in a turn
     # CPython's own math.hypot and the C library's (numba) may differ in the last bit
     np.testing.assert_array_equal(interpreted, compiled)
+
+
+def test_every_compiled_module_keys_the_cache():
+    """A module with compiled functions outside jit.KERNEL_SOURCES would not invalidate
+    the cache of the kernels that call it (numba keys a cache entry on its own file)."""
+    from pathlib import Path
+    root = Path(jit.__file__).parent
+    compiled = {str(p.relative_to(root)) for p in root.rglob("*.py") if "@njit" in p.read_text()}
+    assert compiled <= set(jit.KERNEL_SOURCES), compiled - set(jit.KERNEL_SOURCES)
+    assert os.environ.get("NUMBA_CACHE_DIR"), "jit.py names the cache directory"
