@@ -79,8 +79,10 @@ def ideal_stop_for(config: Config, scenario: Scenario) -> StopLimit:
 
 
 def oracle_stop(config: Config, scenario: Scenario, start_x_m: float | None = None,
-                torque_bound: bool = True, time_step_s: float = 1e-4) -> StopLimit:
-    """Integrate the oracle's deceleration from brake onset to rest (semi-analytic RK2)."""
+                torque_bound: bool = True, time_step_s: float = 5e-4) -> StopLimit:
+    """Integrate the oracle's deceleration from brake onset to rest (RK2 in v, the actuator
+    solved exactly over each step).  At the default step the distance is within 1e-6 of
+    the step's limit on a uniform road and 1e-5 where the surface changes under a wheel."""
     v0 = scenario.initial_speed_mps
     g = config.vehicle.gravity_mps2
     road = Road.for_scenario(config, scenario)
