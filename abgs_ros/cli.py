@@ -14,6 +14,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from .jit import ensure_compiled
 from .model.params import MODES, ConfigError, load_config, parse_override
 
 BAD_INPUT = 2
@@ -78,6 +79,8 @@ def run_one(config, scenario: str, mode: str, engine: str, out: Path | None, pro
     from .sim.metrics import compute_metrics
 
     config.scenario(scenario)  # validates the name before anything starts
+    # here, once: the graph's nodes and compare's workers then load them from the cache
+    ensure_compiled(lambda text: print(text, file=sys.stderr, flush=True))
     if engine == "graph":
         from .ros.launcher import run_graph
 
@@ -157,6 +160,7 @@ def cmd_compare(args) -> int:
     files = [Path(f) for f in args.params_file] if args.params_file else None
     overrides = _overrides(args.set)
     jobs = [(files, overrides, s, m, args.engine, out / f"{s}-{m}") for s in scenarios for m in modes]
+    ensure_compiled(lambda text: print(text, file=sys.stderr, flush=True))  # before the workers start
     rows: list[dict] = []
     workers = 1 if args.engine == "graph" else max(1, min(args.jobs, len(jobs)))
     show = sys.stderr.isatty()

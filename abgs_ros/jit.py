@@ -58,6 +58,27 @@ except ImportError:  # pragma: no cover - exercised with ABGS_NO_JIT=1
 __all__ = ["JIT", "KERNEL_SOURCES", "njit"]
 
 
+def cache_is_warm() -> bool:
+    """Whether numba's cache for these sources probably holds the kernels already."""
+    directory = os.environ.get("NUMBA_CACHE_DIR")
+    return bool(directory) and any(Path(directory).rglob("*.nbi"))
+
+
+def ensure_compiled(report=None) -> None:
+    """Compile (or load) every kernel up front; ``report(text)`` is told before a cold
+    compile, which takes seconds (after an install or an edit of a kernel source)."""
+    global _compiled
+    if not JIT or _compiled:
+        return
+    if report is not None and not cache_is_warm():
+        report("compiling the numba kernels (once after an install or an edit; about 7 s) ...")
+    compile_all()
+    _compiled = True
+
+
+_compiled = False  # ensure_compiled() has run in this process
+
+
 def compile_all() -> float:
     """Compile every kernel into numba's cache now; returns the seconds it took."""
     import time
