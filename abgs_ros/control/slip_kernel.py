@@ -17,6 +17,7 @@ import numpy as np
 
 from ..jit import njit
 from ..model.actuator import actuator_step
+from ..model.kernel import wheel_loads
 from .estimator import _add_samples, _solve_fits, curve_mu, curve_peak
 from .pid import pid_update
 from .tuning import loop_ultimate
@@ -153,11 +154,7 @@ def _update_loads(c, g, vx, vy, yaw_rate, loads):
     pitch = c[C_MASS] * g[G_AX] * c[C_CG_HEIGHT] / c[C_L]
     front, rear = c[C_STATIC_FRONT] - pitch, c[C_STATIC_REAR] + pitch
     lateral = c[C_MASS] * g[G_AY] * c[C_CG_HEIGHT] / c[C_TRACK]
-    lf, lr = c[C_ROLL_SHARE] * lateral, (1.0 - c[C_ROLL_SHARE]) * lateral
-    loads[0] = max(0.5 * front - lf, 1.0)
-    loads[1] = max(0.5 * front + lf, 1.0)
-    loads[2] = max(0.5 * rear - lr, 1.0)
-    loads[3] = max(0.5 * rear + lr, 1.0)
+    wheel_loads(front, rear, lateral, c[C_ROLL_SHARE], 1.0, loads)  # 1 N: the estimate divides by it
 
 
 @njit(cache=True)

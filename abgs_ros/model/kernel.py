@@ -77,12 +77,19 @@ def normal_loads(y, p, road, out):
         front = p[P_STATIC_F] - pitch
         rear = p[P_STATIC_R] + pitch
     lateral = p[P_M] * y[AY_F] * p[P_H] / p[P_TW]  # a_y > 0 (left turn) loads the right wheels
-    lf = p[P_ROLL_F] * lateral
-    lr = (1.0 - p[P_ROLL_F]) * lateral
-    out[0] = max(0.5 * front - lf, 0.0)
-    out[1] = max(0.5 * front + lf, 0.0)
-    out[2] = max(0.5 * rear - lr, 0.0)
-    out[3] = max(0.5 * rear + lr, 0.0)
+    wheel_loads(front, rear, lateral, p[P_ROLL_F], 0.0, out)
+
+
+@njit(cache=True)
+def wheel_loads(front_n, rear_n, lateral_n, front_roll_share, floor_n, out):
+    """FL, FR, RL, RR loads into ``out``: each axle's load halved, the lateral transfer
+    shared between the axles by ``front_roll_share``, none below ``floor_n``."""
+    lf = front_roll_share * lateral_n
+    lr = (1.0 - front_roll_share) * lateral_n
+    out[0] = max(0.5 * front_n - lf, floor_n)
+    out[1] = max(0.5 * front_n + lf, floor_n)
+    out[2] = max(0.5 * rear_n - lr, floor_n)
+    out[3] = max(0.5 * rear_n + lr, floor_n)
 
 
 @njit(cache=True)
