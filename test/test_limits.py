@@ -91,8 +91,8 @@ def test_oracle_against_scipy(config, scenario):
                     events=stop, rtol=1e-9, atol=1e-9, max_step=1e-3)
     reference_distance, reference_time = sol.y_events[0][0][2], sol.t_events[0][0] - t0
     limit = oracle_stop(config, sc)
-    assert limit.distance_m == pytest.approx(reference_distance, rel=2e-4)
-    assert limit.time_s == pytest.approx(reference_time, rel=2e-4)
+    assert limit.distance_m == pytest.approx(reference_distance, rel=1e-5)
+    assert limit.time_s == pytest.approx(reference_time, rel=1e-5)
     assert limit.distance_m > ideal_stop(sf, sc.initial_speed_mps, v.gravity_mps2).distance_m
 
 
