@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 
 #: the modules whose functions are compiled (and may call each other)
-KERNEL_SOURCES = ("jit.py", "model/kernel.py", "model/actuator.py", "control/pid.py",
+KERNEL_SOURCES = ("jit.py", "model/tyre.py", "model/kernel.py", "model/actuator.py", "control/pid.py",
                   "control/estimator.py", "control/tuning.py", "control/slip_kernel.py")
 
 
@@ -83,7 +83,6 @@ def compile_all() -> float:
     """Compile every kernel into numba's cache now; returns the seconds it took."""
     import time
 
-    from .control.slip import SlipController
     from .model.params import load_config
     from .model.vehicle import Road, VehicleModel
     from .sim.engine import make_controllers
@@ -92,8 +91,7 @@ def compile_all() -> float:
     config = load_config()
     scenario = config.scenario("straight_dry")
     VehicleModel(config, Road.for_scenario(config, scenario))
-    SlipController(config, "integrated")
-    make_controllers(config, "straight_dry", "integrated", 0.0)
+    make_controllers(config, "straight_dry", "integrated", 0.0)  # both controllers, the slip kernels
     oracle_stop(config, scenario, time_step_s=0.1)
     return time.perf_counter() - start
 

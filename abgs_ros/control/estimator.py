@@ -37,6 +37,7 @@ import numpy as np
 from ..jit import njit
 from ..model.actuator import actuator_step
 from ..model.params import Config
+from ..model.tyre import curve_mu, curve_peak
 
 
 class ActuatorModel:
@@ -69,40 +70,6 @@ class Curve:
         return curve_peak(self.c1, self.c2, self.c3, self.c4, speed_mps, guess)
 
 
-@njit(cache=True)
-def curve_mu(c1, c2, c3, c4, slip, speed_mps):
-    """Eq. 26: mu(s, v) = [C1 (1 - e^(-C2 s)) - C3 s] e^(-C4 s v)."""
-    return (c1 * (1.0 - math.exp(-c2 * slip)) - c3 * slip) * math.exp(-c4 * slip * speed_mps)
-
-
-@njit(cache=True)
-def curve_peak(c1, c2, c3, c4, speed_mps, guess):
-    """(lambda*, mu_max) of Eq. 26 at ``speed_mps``: the root of dmu/ds in [0, 1] by Newton's
-    method from ``guess``, kept inside a bisection bracket (dmu/ds > 0 left of the peak)."""
-    k = c4 * speed_mps
-    lo, hi = 0.0, 1.0
-    s = min(max(guess, 1e-6), 1.0)
-    for _ in range(60):
-        e = math.exp(-c2 * s)
-        p = c1 * (1.0 - e) - c3 * s
-        dp = c1 * c2 * e - c3
-        d1 = dp - k * p  # dmu/ds divided by exp(-k s)
-        if d1 > 0.0:
-            lo = s
-        else:
-            hi = s
-        d2 = -c1 * c2 * c2 * e - 2.0 * k * dp + k * k * p
-        step = d1 / d2 if d2 < 0.0 else 0.0
-        new = s - step
-        if not (lo < new < hi) or step == 0.0:
-            new = 0.5 * (lo + hi)
-        if abs(new - s) < 1e-12 or hi - lo < 1e-12:
-            s = new
-            break
-        s = new
-    return s, curve_mu(c1, c2, c3, c4, s, speed_mps)
-
-
 class CurveFits:
     """Exponentially weighted least squares of Burckhardt's curve on a C2 grid, for the
     four wheels at once (one row per wheel).  The sums and the solve are compiled
@@ -126,7 +93,11 @@ class CurveFits:
         self.fitted = np.zeros((wheels, 4)) if fitted is None else fitted  # C1, C2, C3, C4 per wheel
         self.has_fit = np.zeros(wheels, dtype=np.bool_)
         self.resets = np.zeros(wheels, dtype=np.int64)
-        self.curves: list[Curve | None] = [None] * wheels
+
+    @property
+    def curves(self) -> list[Curve | None]:
+        """Each wheel's fitted curve, None until it has enough samples (or after a restart)."""
+        return [Curve(*row) if ok else None for row, ok in zip(self.fitted.tolist(), self.has_fit)]
 
     def add(self, slips, lateral_slips, speeds, mus, usable) -> None:
         """One sample per wheel: longitudinal slip s_x, lateral slip s_y, wheel speed and the
@@ -135,19 +106,14 @@ class CurveFits:
         A sample that the wheel's current fit predicts worse than ``estimator_reset_error``
         restarts that wheel's fit (the road changed under it)."""
         sample = np.array((slips, lateral_slips, speeds, mus, usable), dtype=np.float64)
-        if _add_samples(self.s11, self.s12, self.s1y, self.s22, self.s2y, self.syy, self.weight,
-                        self.grid, self.fitted, self.has_fit, self.resets, sample,
-                        self.c4, self.decay, self.min_slip, self.reset_error, self.min_weight):
-            for i in range(self.wheels):
-                if not self.has_fit[i]:
-                    self.curves[i] = None
+        _add_samples(self.s11, self.s12, self.s1y, self.s22, self.s2y, self.syy, self.weight,
+                     self.grid, self.fitted, self.has_fit, self.resets, sample,
+                     self.c4, self.decay, self.min_slip, self.reset_error, self.min_weight)
 
     def solve(self) -> list[Curve | None]:
         """Refit every wheel; a wheel's curve is None until enough samples have been seen."""
         _solve_fits(self.s11, self.s12, self.s1y, self.s22, self.s2y, self.syy, self.weight, self.grid,
                     self.log_step, self.c4, self.min_weight, self.fitted, self.has_fit)
-        for i, (c1, c2, c3, c4) in enumerate(self.fitted.tolist()):
-            self.curves[i] = Curve(c1, c2, c3, c4) if self.has_fit[i] else None
         return self.curves
 
 
@@ -155,8 +121,8 @@ class CurveFits:
 def _add_samples(s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, resets, sample,
                  c4, decay, min_slip, reset_error, min_weight):
     """S <- d S + x x^T per wheel, x = (1 - e^(-C2 s), -s) e^(-C4 s v) s_x / s on the C2 grid
-    (zero for a wheel without a usable sample); returns whether a fit was restarted."""
-    restarted = False
+    (zero for a wheel without a usable sample).  A wheel whose fit predicts the sample
+    worse than ``reset_error`` starts again from nothing."""
     for i in range(s11.shape[0]):
         slip, lateral, speed, mu, usable = sample[0, i], sample[1, i], sample[2, i], sample[3, i], sample[4, i]
         use = usable > 0.0 and slip >= min_slip and math.isfinite(mu)
@@ -168,8 +134,7 @@ def _add_samples(s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, re
             sc = min(s, 1.0)
             share = sx / s
             if has_fit[i] and weight[i] >= min_weight:
-                c1, c2, c3, k4 = fitted[i, 0], fitted[i, 1], fitted[i, 2], fitted[i, 3]
-                predicted = (c1 * (1.0 - math.exp(-c2 * sc)) - c3 * sc) * math.exp(-k4 * sc * speed)
+                predicted = curve_mu(fitted[i, 0], fitted[i, 1], fitted[i, 2], fitted[i, 3], sc, speed)
                 if abs(predicted * share - mu) > reset_error:
                     s11[i, :] = 0.0
                     s12[i, :] = 0.0
@@ -177,7 +142,6 @@ def _add_samples(s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, re
                     s22[i] = s2y[i] = syy[i] = weight[i] = 0.0
                     has_fit[i] = False
                     resets[i] += 1
-                    restarted = True
             e = math.exp(-c4 * sc * speed) * share
         weight[i] = weight[i] * decay + (1.0 if use else 0.0)
         s22[i] *= decay
@@ -198,7 +162,6 @@ def _add_samples(s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, re
                 s11[i, g] *= decay
                 s12[i, g] *= decay
                 s1y[i, g] *= decay
-    return restarted
 
 
 @njit(cache=True)

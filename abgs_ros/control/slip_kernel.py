@@ -18,7 +18,8 @@ import numpy as np
 from ..jit import njit
 from ..model.actuator import actuator_step
 from ..model.kernel import wheel_loads
-from .estimator import _add_samples, _solve_fits, curve_mu, curve_peak
+from ..model.tyre import curve_mu, curve_peak
+from .estimator import _add_samples, _solve_fits
 from .pid import pid_update
 from .tuning import loop_ultimate
 

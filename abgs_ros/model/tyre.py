@@ -13,20 +13,18 @@ and Nielsen)::
     F_x = -mu(s, v_w) F_z s_x / s,   F_y = -k_y mu(s, v_w) F_z s_y / s
 
 and the linear lateral tyre of Eq. 4, ``F_y = -C_a alpha``, are evaluated per wheel
-inside ``VehicleModel.derivative`` (model/vehicle.py), written out there because
-it is the innermost loop of the simulation; this module holds the curve itself,
-its peak and its slope, which the controllers and the oracle use too.
+inside the plant's derivative (model/kernel.py), written out there because it is the
+innermost loop of the simulation; this module holds the curve itself, its peak and
+its slope, which the controllers' fitted curves and the oracle use too.
 test/test_tyre.py checks the plant's own forces against this curve.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
+from ..jit import njit
 from .params import SurfaceParams
-
-_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 @dataclass(frozen=True)
@@ -48,39 +46,49 @@ class Surface:
 
     def mu(self, slip: float, speed_mps: float = 0.0) -> float:
         """Eq. 26: friction coefficient at resultant slip ``slip`` and speed ``speed_mps``."""
-        return self.scale * (self.c1 * (1.0 - math.exp(-self.c2 * slip)) - self.c3 * slip) \
-            * math.exp(-self.c4 * slip * speed_mps)
+        return self.scale * curve_mu(self.c1, self.c2, self.c3, self.c4, slip, speed_mps)
 
     def slope_at_zero(self) -> float:
         """d mu / d s at s = 0: the free-rolling slip stiffness per unit load, k (C1 C2 - C3)."""
         return self.scale * (self.c1 * self.c2 - self.c3)
 
     def peak(self, speed_mps: float = 0.0) -> tuple[float, float]:
-        """(lambda*, mu_max) at ``speed_mps``: the maximum of Eq. 26 for slip in [0, 1].
-
-        At v = 0 the maximum is closed-form, ln(C1 C2 / C3) / C2; at v > 0 the curve is
-        unimodal on [0, 1] and a golden-section search finds it to 1e-10.
-        """
-        return _peak(self.c1, self.c2, self.c3, self.c4, self.scale, round(speed_mps, 9))
+        """(lambda*, mu_max) at ``speed_mps``: the maximum of Eq. 26 for slip in [0, 1]
+        (:func:`curve_peak`; the scale moves mu_max, not lambda*)."""
+        s, mu = curve_peak(self.c1, self.c2, self.c3, self.c4, speed_mps, 0.1)
+        return s, self.scale * mu
 
 
-@lru_cache(maxsize=4096)
-def _peak(c1, c2, c3, c4, scale, v):
-    surface = Surface("", c1, c2, c3, c4, scale)
-    if v == 0.0:
-        s = 1.0 if c3 <= 0.0 or c1 * c2 <= c3 else min(1.0, math.log(c1 * c2 / c3) / c2)
-        return s, surface.mu(s, 0.0)
+@njit(cache=True)
+def curve_mu(c1, c2, c3, c4, slip, speed_mps):
+    """Eq. 26: mu(s, v) = [C1 (1 - e^(-C2 s)) - C3 s] e^(-C4 s v)."""
+    return (c1 * (1.0 - math.exp(-c2 * slip)) - c3 * slip) * math.exp(-c4 * slip * speed_mps)
+
+
+@njit(cache=True)
+def curve_peak(c1, c2, c3, c4, speed_mps, guess):
+    """(lambda*, mu_max) of Eq. 26 at ``speed_mps``: the root of dmu/ds in [0, 1] by Newton's
+    method from ``guess``, kept inside a bisection bracket (dmu/ds > 0 left of the peak;
+    the curve is unimodal on [0, 1])."""
+    k = c4 * speed_mps
     lo, hi = 0.0, 1.0
-    a, b = hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo)
-    fa, fb = surface.mu(a, v), surface.mu(b, v)
-    while hi - lo > 1e-10:
-        if fa < fb:
-            lo, a, fa = a, b, fb
-            b = lo + _GOLDEN * (hi - lo)
-            fb = surface.mu(b, v)
+    s = min(max(guess, 1e-6), 1.0)
+    for _ in range(60):
+        e = math.exp(-c2 * s)
+        p = c1 * (1.0 - e) - c3 * s
+        dp = c1 * c2 * e - c3
+        d1 = dp - k * p  # dmu/ds divided by exp(-k s)
+        if d1 > 0.0:
+            lo = s
         else:
-            hi, b, fb = b, a, fa
-            a = hi - _GOLDEN * (hi - lo)
-            fa = surface.mu(a, v)
-    s = 0.5 * (lo + hi)
-    return s, surface.mu(s, v)
+            hi = s
+        d2 = -c1 * c2 * c2 * e - 2.0 * k * dp + k * k * p
+        step = d1 / d2 if d2 < 0.0 else 0.0
+        new = s - step
+        if not (lo < new < hi) or step == 0.0:
+            new = 0.5 * (lo + hi)
+        if abs(new - s) < 1e-12 or hi - lo < 1e-12:
+            s = new
+            break
+        s = new
+    return s, curve_mu(c1, c2, c3, c4, s, speed_mps)
