@@ -123,6 +123,18 @@ def _onset_line(ax, run: RunData, colour: str = "k", label: bool = True) -> None
         ax.axvline(run.onset_s, color=colour, ls=":", lw=1.0, label="brake onset" if label else None)
 
 
+def _label_time_panels(ax, runs: Sequence[RunData], panels: Sequence[tuple[str, str]]) -> None:
+    """Stacked panels against time: the brake onset of ``runs[0]`` on each (labelled on the
+    first; none without runs), each panel's (y label, title), the time axis on the last."""
+    if runs:
+        for a_ in ax:
+            _onset_line(a_, runs[0], label=a_ is ax[0])
+    for a_, (ylabel, panel_title) in zip(ax, panels):
+        a_.set_ylabel(ylabel)
+        a_.set_title(panel_title)
+    ax[-1].set_xlabel("time [s]")
+
+
 def _note(ax, text: str) -> None:
     ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=10,
             color="0.3", wrap=True, bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9))
@@ -146,16 +158,9 @@ def fig_motion(runs: Sequence[RunData], title: str | None = None) -> Figure:
             if m.get("mean_decel_mps2") is not None:
                 ax[2].axhline(-m["mean_decel_mps2"], color=c, ls="--", lw=1.0,
                               label=f"mean over the stop: {-m['mean_decel_mps2']:.2f} m/s²")
-        if runs:
-            for a_ in ax:
-                _onset_line(a_, runs[0], label=a_ is ax[0])
-        ax[0].set_ylabel("distance travelled [m]")
-        ax[0].set_title("(a) position against time")
-        ax[1].set_ylabel("speed [m/s]")
-        ax[1].set_title("(b) speed against time")
-        ax[2].set_ylabel("acceleration $a_x$ [m/s²]")
-        ax[2].set_title("(c) longitudinal acceleration against time")
-        ax[2].set_xlabel("time [s]")
+        _label_time_panels(ax, runs, [("distance travelled [m]", "(a) position against time"),
+                                      ("speed [m/s]", "(b) speed against time"),
+                                      ("acceleration $a_x$ [m/s²]", "(c) longitudinal acceleration against time")])
         for a_ in ax:
             a_.legend(loc="best")
         fig.suptitle(title or "Vehicle motion (paper Fig. 8)", fontsize=13)
@@ -190,16 +195,8 @@ def fig_braking(runs: Sequence[RunData], title: str | None = None) -> Figure:
                        label=f"{run.label}: tyre force m·(−$a_x$)")
             ax[2].plot(run.t, run.wheels("torque_applied_nm").sum(axis=1) / r_w, color=c, lw=0.9,
                        ls="--", alpha=0.8, label=f"{run.label}: Σ brake torque / $r_w$")
-        if runs:
-            for a_ in ax:
-                _onset_line(a_, runs[0], label=a_ is ax[0])
-        ax[0].set_ylabel("speed [m/s]")
-        ax[0].set_title("speed")
-        ax[1].set_ylabel("deceleration −$a_x$ [m/s²]")
-        ax[1].set_title("deceleration")
-        ax[2].set_ylabel("braking force [N]")
-        ax[2].set_title("braking force (all four wheels)")
-        ax[2].set_xlabel("time [s]")
+        _label_time_panels(ax, runs, [("speed [m/s]", "speed"), ("deceleration −$a_x$ [m/s²]", "deceleration"),
+                                      ("braking force [N]", "braking force (all four wheels)")])
         for a_ in ax:
             a_.legend(loc="best")
         fig.suptitle(title or "Braking performance (paper Fig. 9/10)", fontsize=13)
@@ -261,11 +258,8 @@ def fig_suspension(run: RunData, which: str = "sprung", title: str | None = None
                 _note(a_, "this scenario runs the quasi-static suspension (no heave states): "
                           "nothing to show.\nRun the 'bump' scenario (half-car) for Fig. 11/12.")
         name = "Sprung" if which == "sprung" else "Unsprung"
-        ax[0].set_ylabel("vertical velocity [m/s]")
-        ax[0].set_title(f"{name} mass: velocity response")
-        ax[1].set_ylabel("vertical displacement [mm]")
-        ax[1].set_title(f"{name} mass: displacement response")
-        ax[1].set_xlabel("time [s]")
+        _label_time_panels(ax, [], [("vertical velocity [m/s]", f"{name} mass: velocity response"),
+                                    ("vertical displacement [mm]", f"{name} mass: displacement response")])
         for a_ in ax:
             a_.legend(loc="best")
         fig.suptitle(title or f"{name} mass response to the road step (paper Fig. {11 if which == 'sprung' else 12})",
@@ -305,19 +299,14 @@ def fig_steering(runs: Sequence[RunData], title: str | None = None) -> Figure:
                 k = int(np.argmax(np.abs(corr)))
                 ax[2].plot([tp], [road[k] * ratio], "o", color=c, ms=6,
                            label=f"{road[k] * ratio:.2f} rad at {tp:.2f} s")
-        if runs:
-            for a_ in ax:
-                _onset_line(a_, runs[0], label=a_ is ax[0])
-            if all(not np.any(r.a["steer_correction_rad"]) for r in runs):
-                _note(ax[0], "no steering correction in this run (mode without the steering controller, "
-                             "or nothing to correct)")
-        ax[0].set_ylabel("correction δ_c [rad]")
-        ax[0].set_title("steering correction (road wheel)")
-        ax[1].set_ylabel("road-wheel angle δ [rad]")
-        ax[1].set_title("front road-wheel angle δ = δ_driver + δ_c")
-        ax[2].set_ylabel("steering-wheel angle [rad]")
-        ax[2].set_title(f"steering-wheel angle = δ × steering ratio ({ratio:g})" if ratio else "steering-wheel angle")
-        ax[2].set_xlabel("time [s]")
+        _label_time_panels(ax, runs, [
+            ("correction δ_c [rad]", "steering correction (road wheel)"),
+            ("road-wheel angle δ [rad]", "front road-wheel angle δ = δ_driver + δ_c"),
+            ("steering-wheel angle [rad]",
+             f"steering-wheel angle = δ × steering ratio ({ratio:g})" if ratio else "steering-wheel angle")])
+        if runs and all(not np.any(r.a["steer_correction_rad"]) for r in runs):
+            _note(ax[0], "no steering correction in this run (mode without the steering controller, "
+                         "or nothing to correct)")
         for a_ in ax:
             a_.legend(loc="best", ncols=2 if len(runs) > 1 else 1, fontsize=8)
             deg = a_.secondary_yaxis("right", functions=(np.degrees, np.radians))
