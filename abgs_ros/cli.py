@@ -14,11 +14,10 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from .exit_status import BAD_INPUT, FAILED, INTERRUPTED
 from .jit import ensure_compiled
 from .model.params import MODES, ConfigError, load_config, parse_override
 
-BAD_INPUT = 2
-FAILED = 1
 
 
 class UsageError(Exception):
@@ -265,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
         return BAD_INPUT
     except KeyboardInterrupt:
         print("abgs: interrupted", file=sys.stderr)
-        return 130
+        return INTERRUPTED
     except ModuleNotFoundError as exc:
         print(f"abgs: error: {exc.name} is not available ({exc})", file=sys.stderr)
         return FAILED

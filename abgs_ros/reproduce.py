@@ -23,6 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .exit_status import BAD_INPUT
 from .model.params import MODES, Config, ConfigError, load_config
 from .model.tyre import Surface
 
@@ -609,7 +610,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         build(Path(args.out), max(1, args.jobs), Path(args.keep_runs) if args.keep_runs else None)
     except ConfigError as exc:
         print(f"abgs: error: {exc}", file=sys.stderr)
-        return 2
+        return BAD_INPUT
     return 0
 
 

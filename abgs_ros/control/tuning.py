@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from ..exit_status import BAD_INPUT, FAILED
 from ..jit import njit
 from ..model.params import Config, ConfigError, load_config, parse_override
 from ..model.tyre import Surface
@@ -469,10 +470,10 @@ def main(argv: list[str] | None = None) -> int:
         result = ziegler_nichols(config, point) if args.method == "zn" else relay(config, point)
     except ConfigError as exc:
         print(f"abgs: error: {exc}", file=sys.stderr)
-        return 2
+        return BAD_INPUT
     except RuntimeError as exc:
         print(f"abgs: error: {exc}", file=sys.stderr)
-        return 1
+        return FAILED
     gains = table3(result.k_cr, result.p_cr, args.rule)
     out = Path(args.out) if args.out else Path("runs") / f"tune-{args.method}-{point.surface.name}.yaml"
     text = parameter_file_text(result, point, gains, analytic, LinearLoop.at(config, point).a, args.rule)
@@ -481,7 +482,7 @@ def main(argv: list[str] | None = None) -> int:
         out.write_text(text)
     except OSError as exc:
         print(f"abgs: error: cannot write {out}: {exc.strerror}", file=sys.stderr)
-        return 1
+        return FAILED
     dev_k = result.k_cr / analytic[0] - 1.0
     dev_p = result.p_cr / analytic[1] - 1.0
     print(f"bench: {point.surface.name}, wheel {point.wheel}, v = {point.speed_mps:g} m/s, slip {point.slip:.4f}, "

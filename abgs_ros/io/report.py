@@ -21,10 +21,8 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
+from ..exit_status import BAD_INPUT, FAILED
 from ..model.params import ConfigError, load_config, parse_override
-
-BAD_INPUT = 2
-FAILED = 1
 
 # (file stem, figure title in report.md, what it shows)
 FIGURES = (

@@ -17,6 +17,8 @@ import os
 import sys
 from typing import Mapping, MutableMapping, Optional, Sequence
 
+from ..exit_status import BAD_INPUT, FAILED
+
 #: variables by which a user chooses how DDS discovery reaches other hosts
 DISCOVERY_VARIABLES = (
     'ROS_AUTOMATIC_DISCOVERY_RANGE',
@@ -107,10 +109,10 @@ def _main(argv: Sequence[str]) -> int:
             bring_up_loopback()
         except OSError as exc:
             print(f'abgs_ros.ros.env: cannot bring lo up: {exc}', file=sys.stderr)
-            return 1
+            return FAILED
         return 0
     print('usage: python -m abgs_ros.ros.env lo-up', file=sys.stderr)
-    return 2
+    return BAD_INPUT
 
 
 if __name__ == '__main__':

@@ -6,10 +6,9 @@ import signal
 import sys
 from typing import Callable
 
+from ..exit_status import BAD_INPUT, FAILED
 from ..model.params import ConfigError
 from .env import ensure_localhost_discovery
-
-BAD_INPUT = 2
 
 
 class Stop(Exception):
@@ -43,7 +42,7 @@ def run_node(name: str, body: Callable, argv: list[str] | None = None) -> int:
         return 0
     except RuntimeError as exc:
         print(f"{name}: error: {exc}", file=sys.stderr)
-        return 1
+        return FAILED
     finally:
         signal.signal(signal.SIGINT, signal.SIG_DFL)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)

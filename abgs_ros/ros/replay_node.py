@@ -20,6 +20,7 @@ import time
 
 import yaml
 
+from ..exit_status import BAD_INPUT, FAILED, INTERRUPTED
 from ..io.bag import BagError, BagReader
 from .contract import CLOCK, message_class
 from .env import ensure_localhost_discovery
@@ -59,7 +60,7 @@ def replay(node, bag: str, rate: float, loop: bool, topics: list[str] | None, lo
         unknown = sorted(set(topics) - set(info))
         if unknown:
             log(f"replay: not in the bag: {', '.join(unknown)} (it has {', '.join(sorted(info))})")
-            return 2
+            return BAD_INPUT
     def qos(profile: str):
         q = qos_from_profile(profile)
         if rate == 0 and q.reliability == ReliabilityPolicy.RELIABLE:
@@ -78,7 +79,7 @@ def replay(node, bag: str, rate: float, loop: bool, topics: list[str] | None, lo
                 short = sorted(t for t, p in pubs.items() if p.get_subscription_count() < wait_for_subscribers)
                 log(f"replay: error: after {wait_timeout_s:g} s, fewer than {wait_for_subscribers} "
                     f"subscribers on {', '.join(short)}")
-                return 1
+                return FAILED
             time.sleep(0.01)
     total = 0
     while True:
@@ -122,7 +123,7 @@ def _ros_main(argv: list[str]) -> int:
         loop = node.declare_parameter("loop", False).value
         if not bag:
             print("replay: error: bag: required (-p bag:=PATH)", file=sys.stderr)
-            return 2
+            return BAD_INPUT
         return _checked(lambda: replay(node, bag, float(rate), bool(loop), None, log=node.get_logger().info))
     return run_node("replay", body, argv)
 
@@ -132,7 +133,7 @@ def _checked(call) -> int:
         return call()
     except BagError as exc:
         print(f"replay: error: {exc}", file=sys.stderr)
-        return 2
+        return BAD_INPUT
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -153,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
         BagReader(args.bag)
     except BagError as exc:
         print(f"abgs: error: {exc}", file=sys.stderr)
-        return 2
+        return BAD_INPUT
     ensure_localhost_discovery()
     import rclpy
 
@@ -164,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
                                        log=lambda text: print(text, file=sys.stderr),
                                        wait_for_subscribers=args.wait_for_subscribers))
     except KeyboardInterrupt:
-        return 130
+        return INTERRUPTED
     finally:
         node.destroy_node()
         if rclpy.ok():
