@@ -101,10 +101,6 @@ class Road:
             return self.after
         return self.left if wheel % 2 == 0 else self.right
 
-    def height_at(self, x_m: float) -> float:
-        """z_r(x): a step of ``bump_height_m`` at ``bump_position_m`` (flat when 0)."""
-        return self.bump_height_m if (self.bump_height_m != 0.0 and x_m >= self.bump_position_m) else 0.0
-
 
 class VehicleModel:
     """The plant's equations: ``derivative(state, brake_command_nm, steer_rad)`` and ``advance``.
@@ -114,8 +110,6 @@ class VehicleModel:
 
     def __init__(self, config: Config, road: Road, suspension_model: str | None = None):
         v, t, s, a = config.vehicle, config.tyre, config.suspension, config.actuator
-        self.config = config
-        self.road = road
         self.half_car = (suspension_model or s.model) == "half_car"
         self.positions = v.wheel_positions()
         self.rw, self.v_eps = v.wheel_radius_m, t.min_slip_speed_mps

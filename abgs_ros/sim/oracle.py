@@ -110,12 +110,13 @@ def oracle_stop(config: Config, scenario: Scenario, start_x_m: float | None = No
         return limit
 
     t, v, distance = t0, v0, 0.0
-    torque = 0.0  # the actuator at brake onset (the request is 0 until then)
+    torque = torque_mid = torque_end = 0.0  # the actuator at brake onset (the request is 0 until then)
     h = time_step_s
     while v > 0.0:
-        command = driver.brake_request(t + 0.5 * h)  # held over the step, as a control period
-        torque_mid, _ = actuator_step(torque, command, tau, rate, t_max, 0.5 * h)
-        torque_end, _ = actuator_step(torque, command, tau, rate, t_max, h)
+        if torque_bound:
+            command = driver.brake_request(t + 0.5 * h)  # held over the step, as a control period
+            torque_mid, _ = actuator_step(torque, command, tau, rate, t_max, 0.5 * h)
+            torque_end, _ = actuator_step(torque, command, tau, rate, t_max, h)
         a1 = decel(x, v, torque)
         v_mid = v - 0.5 * h * a1
         a2 = decel(x + 0.5 * h * v, max(v_mid, 0.0), torque_mid)
