@@ -22,11 +22,13 @@ from typing import Any, Iterable, Mapping
 
 import yaml
 
+from ..errors import BadInput
+
 CONFIG_FILES = ("vehicle.yaml", "surfaces.yaml", "controllers.yaml", "scenarios.yaml")
 MODES = ("none", "abs", "steer", "integrated")
 
 
-class ConfigError(ValueError):
+class ConfigError(BadInput, ValueError):
     """A configuration problem; ``str()`` is one line naming the key and what is allowed."""
 
     def __init__(self, key: str, message: str):

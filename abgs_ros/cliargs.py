@@ -1,0 +1,63 @@
+"""Argument parsing shared by every abgs command: one-line errors, checked numbers.
+
+:class:`Parser` reports a bad argument as one line ``abgs: error: ...`` (exit status
+2) instead of argparse's usage dump.  The ``type=`` helpers refuse NaN, infinity and
+values out of range before any work starts.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from .exit_status import BAD_INPUT
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with a one-line error and status 2 (``--help`` still prints usage)."""
+
+    def error(self, message: str):  # noqa: D102 - argparse's hook
+        print(f"abgs: error: {self.prog}: {message}", file=sys.stderr)
+        sys.exit(BAD_INPUT)
+
+
+def _number(text: str, kind):
+    try:
+        value = kind(text.strip())
+    except (TypeError, ValueError):
+        try:
+            as_float = float(text.strip())  # 1e3 for an int argument
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if kind is int and math.isfinite(as_float) and as_float.is_integer():
+            return int(as_float)
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if isinstance(value, float) and not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
+def number(minimum: float | None = None, maximum: float | None = None, kind=float,
+           exclusive_minimum: bool = False):
+    """argparse ``type=`` for a finite number in [minimum, maximum]."""
+
+    def parse(text: str):
+        value = _number(text, kind)
+        low_ok = minimum is None or (value > minimum if exclusive_minimum else value >= minimum)
+        if not low_ok or (maximum is not None and value > maximum):
+            left = "(" if exclusive_minimum else "["
+            lo = "-inf" if minimum is None else f"{minimum:g}"
+            hi = "inf" if maximum is None else f"{maximum:g}"
+            raise argparse.ArgumentTypeError(f"{text!r} is not in {left}{lo}, {hi}]")
+        return value
+
+    parse.__name__ = "number" if kind is float else "whole number"
+    return parse
+
+
+def name_list(text: str) -> list[str]:
+    """argparse ``type=`` for ``a,b,c``: no empty list, no empty item."""
+    items = [item.strip() for item in text.split(",")]
+    if not text.strip() or any(not item for item in items):
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of names, got {text!r}")
+    return items

@@ -1,0 +1,56 @@
+"""One exception root for every abgs command and node, and the exit status of each kind.
+
+``abgs`` and the node executables catch :class:`AbgsError` at the top and print
+``str(exc)`` as one line; the class says the status:
+
+* :class:`BadInput` (2): a parameter, name, file or argument is not acceptable; the
+  message names it and what is allowed.
+* :class:`RunFailed` (1): an I/O failure (naming the path) or a run that could not
+  finish (naming the cause).
+* :class:`Interrupted` (128 + signal number: 130 for SIGINT, 143 for SIGTERM, 129 for
+  SIGHUP): a signal asked the command to stop.
+"""
+from __future__ import annotations
+
+import signal
+
+from .exit_status import BAD_INPUT, FAILED
+
+
+class AbgsError(Exception):
+    """Root of every error abgs reports to its user as one line."""
+
+    exit_status = FAILED
+
+
+class BadInput(AbgsError):
+    """Input the user can correct (exit status 2)."""
+
+    exit_status = BAD_INPUT
+
+
+class RunFailed(AbgsError):
+    """An I/O failure or a run that did not complete (exit status 1)."""
+
+    exit_status = FAILED
+
+
+class Interrupted(AbgsError):
+    """A signal asked us to stop; the exit status is 128 + its number."""
+
+    def __init__(self, signum: int):
+        self.signum = int(signum)
+        super().__init__(f"interrupted by {signal.Signals(self.signum).name}")
+
+    @property
+    def exit_status(self) -> int:  # type: ignore[override]
+        return 128 + self.signum
+
+
+def io_error(exc: OSError, what: str = "") -> RunFailed:
+    """A RunFailed naming the path and the cause of an OSError, e.g.
+    ``cannot write runs/a/metrics.json: No space left on device``."""
+    path = exc.filename if exc.filename is not None else ""
+    cause = exc.strerror or str(exc)
+    head = f"cannot {what} " if what else ""
+    return RunFailed(f"{head}{path}: {cause}" if path else f"{head}{cause}".strip())
