@@ -38,9 +38,10 @@ class RunFailed(AbgsError):
 class Interrupted(AbgsError):
     """A signal asked us to stop; the exit status is 128 + its number."""
 
-    def __init__(self, signum: int):
+    def __init__(self, signum: int, detail: str = ""):
         self.signum = int(signum)
-        super().__init__(f"interrupted by {signal.Signals(self.signum).name}")
+        text = f"interrupted by {signal.Signals(self.signum).name}"
+        super().__init__(f"{text}; {detail}" if detail else text)
 
     @property
     def exit_status(self) -> int:  # type: ignore[override]

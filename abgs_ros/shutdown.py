@@ -27,12 +27,7 @@ def _handler(signum, _frame):
     if _state["first"] is None:
         _state["first"] = signum
         raise Interrupted(signum)
-    # already stopping: the clean-up under way is bounded, let it finish
-    name = signal.Signals(signum).name
-    try:
-        os.write(2, f"{_state['label']}: {name} again; still stopping\n".encode())
-    except OSError:
-        pass
+    # already stopping: the clean-up under way is bounded, let it finish quietly
 
 
 def install(label: str = "abgs") -> None:
@@ -73,8 +68,10 @@ def die_with_parent(sig: int = signal.SIGTERM) -> None:
 
 
 def worker_init() -> None:
-    """Initializer of pool workers: die with the parent, leave signals to the parent
-    (a terminal's Ctrl-C reaches the whole process group)."""
+    """Initializer of pool workers: die with the parent; a terminal's Ctrl-C or hang-up
+    reaches the whole process group, and is the parent's to handle; SIGTERM (what
+    Pool.terminate sends) ends a worker at once."""
     die_with_parent(signal.SIGKILL)
-    for sig in STOP_SIGNALS:
-        signal.signal(sig, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)

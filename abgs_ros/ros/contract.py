@@ -40,12 +40,14 @@ SLIP_TARGET = Topic("diagnostics/slip_target", ARRAY, "slip_controller")
 STEERING_CORRECTION = Topic("steering_correction", FLOAT64, "steering_controller")
 EVENTS = Topic("diagnostics/events", STRING, "plant", per_step=False)
 RUN_STATUS = Topic("diagnostics/run_status", STRING, "plant", per_step=False)
+#: the plant's offer of a run: run id and every parameter (JSON; transient-local)
+RUN_CONFIG = Topic("diagnostics/run_config", STRING, "plant", per_step=False)
 
 #: Per-step topics in the order the recorder writes one step's messages.
 STEP_TOPICS = (CLOCK_TOPIC, WHEEL_SPEEDS, TWIST_TOPIC, POSE_TOPIC, ACCEL_TOPIC, BRAKE_REQUEST,
                STEERING_ANGLE, PLANT_DIAGNOSTICS, WHEEL_SLIP, BRAKE_TORQUE, SLIP_TARGET,
                STEERING_CORRECTION)
-ALL_TOPICS = STEP_TOPICS + (EVENTS, RUN_STATUS)
+ALL_TOPICS = STEP_TOPICS + (EVENTS, RUN_STATUS, RUN_CONFIG)
 
 #: diagnostics/plant layout: yaw (exact; a quaternion does not round-trip a float64), F_z x4,
 #: applied brake torque x4, true slip x4, half-car state x8

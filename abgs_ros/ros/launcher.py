@@ -2,85 +2,151 @@
 --engine graph``).  ``launch/abgs.launch.py`` starts the same four executables with
 the same parameter file for ``ros2 launch`` users.
 
-Every child gets its own process group, so one signal reaches a node and anything it
-started; on success, failure or Ctrl-C none is left running.
+Isolation: every run gets a namespace of its own (``/abgs_<hex>`` unless the caller
+names one), and ``/clock`` is remapped into it, so two runs on one ROS domain never
+hear each other; inside one namespace the run handshake (handshake.py) refuses a
+second graph.
+
+Processes: every child gets its own process group (one signal reaches a node and
+anything it started) and dies with this process (PR_SET_PDEATHSIG), so even a
+SIGKILL of ``abgs`` leaves no node behind.  On success, failure or a stop signal
+the nodes are stopped together: SIGINT (the recorder finishes the bag), then
+SIGTERM, then SIGKILL, a few seconds at most.
+
+Failures: the plant or the recorder failing fails the run.  A controller that exits
+with an error fails it too (status 2, a refused configuration, is passed on as bad
+input); a controller killed by a signal does not: the plant replaces it by its
+fallback, the run completes, and the caller is told (``metrics["fallbacks"]``).
 """
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
 import time
+import uuid
 from pathlib import Path
 
 import yaml
 
+from .. import shutdown
+from ..errors import BadInput, Interrupted, RunFailed
+from ..exit_status import BAD_INPUT
 from ..model.params import Config, parameter_file
 from .env import node_environment
 
 NODES = ("recorder", "slip_controller", "steering_controller", "plant")
+CONTROLLER_NODES = ("slip_controller", "steering_controller")
 MODULES = {"plant": "abgs_ros.ros.plant_node", "slip_controller": "abgs_ros.ros.slip_controller_node",
            "steering_controller": "abgs_ros.ros.steering_controller_node",
            "recorder": "abgs_ros.ros.recorder_node"}
+#: escalation when stopping the nodes: (signal, seconds to wait for all of them)
+STOP_STEPS = (("SIGINT", 4.0), ("SIGTERM", 2.0), ("SIGKILL", 2.0))
 
 
-class GraphError(RuntimeError):
-    pass
+class GraphError(RunFailed):
+    """The graph run failed (a node, a timeout); the message names which and why."""
+
+
+def new_namespace() -> str:
+    return f"/abgs_{uuid.uuid4().hex[:8]}"
+
+
+def remappings(namespace: str) -> list[str]:
+    """``--ros-args`` rules that put a whole node, /clock included, into ``namespace``."""
+    if namespace in ("", "/"):
+        return []
+    return ["-r", f"__ns:={namespace}", "-r", f"/clock:={namespace}/clock"]
 
 
 def node_command(name: str, params_file: Path, extra: list[str] = ()) -> list[str]:
-    return [sys.executable, "-m", MODULES[name], "--ros-args", "--params-file", str(params_file), *extra]
+    return [sys.executable, "-m", MODULES[name], "--ros-args", "--params-file", str(params_file),
+            *extra]
 
 
-def _stop(proc: subprocess.Popen, grace_s: float = 3.0) -> None:
-    if proc.poll() is not None:
-        return
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-        try:
-            os.killpg(proc.pid, sig)
-        except ProcessLookupError:
+def stop_all(procs, steps=STOP_STEPS) -> None:
+    """Stop every process group together, escalating; bounded by the sum of the waits."""
+    import os
+    import signal
+
+    for sig_name, wait_s in steps:
+        alive = [p for p in procs if p.poll() is None]
+        if not alive:
             return
-        try:
-            proc.wait(timeout=grace_s)
-            return
-        except subprocess.TimeoutExpired:
-            continue
+        for proc in alive:
+            try:
+                os.killpg(proc.pid, getattr(signal, sig_name))
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + wait_s
+        for proc in alive:
+            try:
+                proc.wait(timeout=max(deadline - time.monotonic(), 0.01))
+            except subprocess.TimeoutExpired:
+                pass
 
 
-def _tail(path: Path, lines: int = 5) -> str:
+def _error_line(name: str, log: Path) -> str:
+    """The node's own one-line error, else the last lines of its log."""
     try:
-        text = path.read_text(errors="replace").strip().splitlines()
+        lines = log.read_text(errors="replace").strip().splitlines()
     except OSError:
         return ""
-    return " | ".join(text[-lines:])
+    for line in reversed(lines):
+        if line.startswith(f"{name}: error: "):
+            return line[len(f"{name}: error: "):]
+    return " | ".join(lines[-3:])
 
 
-def run_graph(config: Config, scenario: str, mode: str, out: Path | None, domain_id: int | None = None,
-              start_delays_s: dict[str, float] | None = None, timeout_s: float | None = None,
-              on_started=None, expendable: tuple[str, ...] = ()) -> dict:
+def _failure(procs: dict, logs: Path):
+    """The error a finished-too-early node stands for, or None."""
+    codes = {n: p.poll() for n, p in procs.items()}
+    bad = {n: rc for n, rc in codes.items() if rc not in (None, 0)
+           and not (n in CONTROLLER_NODES and rc < 0)}
+    if not bad:
+        return None
+    # the root cause first: a node that refused its input, then the others
+    name = min(bad, key=lambda n: (bad[n] != BAD_INPUT, NODES.index(n)))
+    line = _error_line(name, logs / f"{name}.log")
+    if bad[name] == BAD_INPUT:
+        return BadInput(f"{name}: {line}")
+    return GraphError(f"{name} exited with status {bad[name]} (logs in {logs}): {line}")
+
+
+def _start(procs: dict, name: str, cmd: list[str], env: dict, logs: Path) -> None:
+    with open(logs / f"{name}.log", "wb") as log:
+        procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                       stdin=subprocess.DEVNULL, start_new_session=True,
+                                       preexec_fn=shutdown.die_with_parent)
+
+
+def run_graph(config: Config, scenario: str, mode: str, out: Path | None,
+              domain_id: int | None = None, start_delays_s: dict[str, float] | None = None,
+              timeout_s: float | None = None, on_started=None, namespace: str | None = None,
+              log=None) -> dict:
     """Run one scenario through the node graph; returns the recorder's metrics.json.
 
-    ``start_delays_s`` staggers the start of named nodes; ``on_started(procs)`` is called
-    once all are running; a node in ``expendable`` may die by a signal without failing
-    the run (the plant's fallback covers it).
+    ``namespace`` None gives the run a fresh one (``/`` for none); ``start_delays_s``
+    staggers the start of named nodes; ``on_started(procs)`` is called once all run;
+    ``log(text)`` hears where the graph lives.
     """
     if out is None:
         out = Path("runs") / f"{scenario}-{mode}-graph-{time.strftime('%Y%m%d-%H%M%S')}"
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    for stale in ("metrics.json", "metadata.yaml"):
+    for stale in ("metrics.json", "metadata.yaml", "parameters.yaml"):
         (out / stale).unlink(missing_ok=True)
+    namespace = new_namespace() if namespace is None else namespace
     params = parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
     params["/**"]["ros__parameters"]["recorder"] = {"output_dir": str(out.resolve())}
     logs = Path(tempfile.mkdtemp(prefix="abgs-graph-"))
     params_file = logs / "parameters.yaml"
     params_file.write_text(yaml.safe_dump(params, sort_keys=False))
     env = node_environment(domain_id)
-    env["PYTHONUNBUFFERED"] = "1"
+    if log is not None:
+        log(f"graph in namespace {namespace or '/'} on ROS_DOMAIN_ID {env.get('ROS_DOMAIN_ID', '0')}")
     sc = config.scenario(scenario)
     if timeout_s is None:
         timeout_s = 120.0 + 20.0 * min(sc.duration_s, config.sim.max_duration_s)
@@ -92,37 +158,41 @@ def run_graph(config: Config, scenario: str, mode: str, out: Path | None, domain
             wait = delays.get(name, 0.0) - (time.monotonic() - started)
             if wait > 0:
                 time.sleep(wait)
-            with open(logs / f"{name}.log", "wb") as log:
-                procs[name] = subprocess.Popen(node_command(name, params_file), env=env, stdout=log,
-                                               stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                               start_new_session=True)
+            _start(procs, name, node_command(name, params_file, remappings(namespace)), env, logs)
         if on_started is not None:
             on_started(procs)
-        deadline = started + timeout_s
-        while True:
-            codes = {n: p.poll() for n, p in procs.items()}
-            failed = {n: rc for n, rc in codes.items()
-                      if rc not in (None, 0) and not (n in expendable and rc < 0)}
-            if failed:
-                name, rc = next(iter(failed.items()))
-                raise GraphError(f"{name} exited with status {rc} (logs in {logs}): {_tail(logs / f'{name}.log')}")
-            if codes["recorder"] == 0 and codes["plant"] == 0:
-                break
-            if time.monotonic() > deadline:
-                raise GraphError(f"the run did not finish within {timeout_s:.0f} s "
-                                 f"(still running: {', '.join(n for n, rc in codes.items() if rc is None)})")
-            time.sleep(0.05)
-        for name in ("slip_controller", "steering_controller"):
-            try:
-                procs[name].wait(timeout=5.0)  # they leave by themselves once the plant finished
-            except subprocess.TimeoutExpired:
-                pass
+        _wait_for_run(procs, logs, started + timeout_s, timeout_s)
+    except Interrupted as exc:
+        shutdown.ignore_further()
+        stop_all(list(procs.values()))
+        kept = any(out.glob("*.mcap"))
+        raise Interrupted(exc.signum, f"{out} holds the bag up to the interruption, no metrics.json"
+                          if kept else "no bag written") from None
     finally:
-        for proc in procs.values():
-            _stop(proc)
+        stop_all(list(procs.values()))
     metrics_path = out / "metrics.json"
     if not metrics_path.exists():
-        raise GraphError(f"the recorder wrote no metrics.json (logs in {logs}): {_tail(logs / 'recorder.log')}")
+        raise GraphError(f"the recorder wrote no metrics.json (logs in {logs}): "
+                         f"{_error_line('recorder', logs / 'recorder.log')}")
     (out / "parameters.yaml").write_text(params_file.read_text())
     shutil.rmtree(logs, ignore_errors=True)  # kept only when the run failed (named in the error)
     return json.loads(metrics_path.read_text())
+
+
+def _wait_for_run(procs: dict, logs: Path, deadline: float, timeout_s: float) -> None:
+    while True:
+        failure = _failure(procs, logs)
+        if failure is not None:
+            raise failure
+        if procs["recorder"].poll() == 0 and procs["plant"].poll() == 0:
+            break
+        if time.monotonic() > deadline:
+            running = ", ".join(n for n, p in procs.items() if p.poll() is None)
+            raise GraphError(f"the run did not finish within {timeout_s:.0f} s (still running: "
+                             f"{running}; logs in {logs})")
+        time.sleep(0.05)
+    for name in CONTROLLER_NODES:
+        try:
+            procs[name].wait(timeout=5.0)  # they leave by themselves once the plant finished
+        except subprocess.TimeoutExpired:
+            pass

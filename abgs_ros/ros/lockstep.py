@@ -8,13 +8,13 @@ and it leaves message order and counting entirely to us.
 """
 from __future__ import annotations
 
-import json
 import time
 from collections import deque
 from typing import Iterable
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
+from ..errors import RunFailed
 from .contract import STRING, Topic, lockstep_qos, message_class, status_qos
 
 READY_TOPIC = Topic("diagnostics/ready", STRING, "every node", per_step=False)
@@ -86,42 +86,12 @@ class Inbox:
         return {name: sub.get_publisher_count() for name, sub in self.subscriptions.items()}
 
 
-class ReadyBoard:
-    """Start-up handshake: each node says 'ready' once all its own pairs are matched.
-
-    DDS matching is per pair and volatile samples written before a pair matched are
-    never delivered, so step 0 waits until every node has seen its own publishers
-    matched by their consumers and its subscriptions matched by their producers.
-    """
-
-    def __init__(self, node):
-        self.node = node
-        self.publisher = node.create_publisher(message_class(STRING), READY_TOPIC.name, status_qos())
-        self.inbox = Inbox(node, (), status=(READY_TOPIC,))
-        self.seen: set[str] = set()
-
-    def announce(self) -> None:
-        msg = message_class(STRING)()
-        msg.data = json.dumps({"node": self.node.get_name(), "ready": True})
-        self.publisher.publish(msg)
-
-    def collect(self) -> set[str]:
-        self.inbox.poll()
-        queue = self.inbox.queues[READY_TOPIC.name]
-        while queue:
-            try:
-                self.seen.add(json.loads(queue.popleft().data)["node"])
-            except (ValueError, KeyError, TypeError):
-                pass
-        return self.seen
-
-
 def wait_until(predicate, timeout_s: float, what: str, poll_s: float = 0.005) -> None:
     """Poll ``predicate`` until true; RuntimeError naming ``what`` after ``timeout_s``."""
     deadline = time.monotonic() + timeout_s
     while not predicate():
         if time.monotonic() > deadline:
-            raise RuntimeError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+            raise RunFailed(f"timed out after {timeout_s:.0f} s waiting for {what}")
         time.sleep(poll_s)
 
 

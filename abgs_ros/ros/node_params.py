@@ -6,6 +6,7 @@ Defaults are the package's config/*.yaml; ``--ros-args --params-file F`` and
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
@@ -37,8 +38,20 @@ def _descriptor(key: str, value: Any) -> ParameterDescriptor:
     return d
 
 
-def declare_config(node, extra: dict[str, tuple[Any, str]] | None = None) -> tuple[Config, dict[str, Any]]:
-    """Declare all parameters on ``node``; return the validated Config and the run values.
+@dataclass
+class Declared:
+    """What a node was given: the validated Config, the run values (run.* and the
+    node's own keys), and every declared value beside the package defaults (what the
+    run handshake compares with the plant's)."""
+
+    config: Config
+    run: dict[str, Any]
+    values: dict[str, Any]
+    defaults: dict[str, Any]
+
+
+def declare_config(node, extra: dict[str, tuple[Any, str]] | None = None) -> Declared:
+    """Declare all parameters on ``node``; return them validated.
 
     Raises ConfigError (one line, naming the key) on any bad value.
     """
@@ -64,4 +77,6 @@ def declare_config(node, extra: dict[str, tuple[Any, str]] | None = None) -> tup
     config.scenario(run["run.scenario"])
     if run["run.mode"] not in MODES:
         raise ConfigError("run.mode", f"unknown mode {run['run.mode']!r}; allowed: {', '.join(MODES)}")
-    return config, run
+    defaults = {**flat, **{k: d for k, (d, _) in RUN_PARAMETERS.items()}}
+    own = {**values, **{k: run[k] for k in RUN_PARAMETERS}}
+    return Declared(config, run, own, defaults)

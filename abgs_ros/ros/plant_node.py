@@ -13,9 +13,11 @@ import statistics
 import sys
 import time
 
+from ..errors import Interrupted
 from ..sim.plant import PlantSession
 from . import contract as c
-from .lockstep import Inbox, ReadyBoard, deliver_all, publishers_matched, subscriptions_matched, wait_until
+from .handshake import RunOffer, check_alone, check_inputs
+from .lockstep import Inbox, deliver_all, publishers_matched, subscriptions_matched, wait_until
 from .messages import NS, controller_messages, recorder_messages, scalar_value, wheel_values
 from .node_main import run_node
 from .node_params import declare_config
@@ -25,6 +27,8 @@ from .node_params import declare_config
 PLANT_TOPICS = (c.WHEEL_SPEEDS, c.TWIST_TOPIC, c.BRAKE_REQUEST, c.STEERING_ANGLE, c.CLOCK_TOPIC,
                 c.POSE_TOPIC, c.ACCEL_TOPIC, c.PLANT_DIAGNOSTICS)
 CONTROLLERS = {c.BRAKE_TORQUE.name: "slip_controller", c.STEERING_CORRECTION.name: "steering_controller"}
+#: steps between two checks that each input still has exactly one publisher
+CROWD_CHECK_STEPS = 1024
 
 EXTRA_PARAMETERS = {
     "plant.fallback_timeout_s": (1.0, "wall time a controller may take for one step before the fallback [s]"),
@@ -37,8 +41,12 @@ EXTRA_PARAMETERS = {
 class Plant:
     def __init__(self, node):
         self.node = node
-        self.config, run = declare_config(node, EXTRA_PARAMETERS)
-        self.session = PlantSession(self.config, run["run.scenario"])
+        declared = declare_config(node, EXTRA_PARAMETERS)
+        self.config, run = declared.config, declared.run
+        self.scenario, self.mode = run["run.scenario"], run["run.mode"]
+        check_alone(node, [t.name for t in PLANT_TOPICS]
+                    + [c.EVENTS.name, c.RUN_STATUS.name, c.RUN_CONFIG.name])
+        self.session = PlantSession(self.config, self.scenario)
         self.fallback_timeout_s = float(run["plant.fallback_timeout_s"])
         self.startup_timeout_s = float(run["plant.startup_timeout_s"])
         self.wait_for = {n.strip() for n in run["plant.wait_for"].split(",") if n.strip()}
@@ -48,7 +56,8 @@ class Plant:
         self.events_pub = node.create_publisher(c.message_class(c.STRING), c.EVENTS.name, c.status_qos())
         self.status_pub = node.create_publisher(c.message_class(c.STRING), c.RUN_STATUS.name, c.status_qos())
         self.inbox = Inbox(node, c.PLANT_INPUTS, raw=True)
-        self.ready = ReadyBoard(node)
+        self.offer = RunOffer(node, self.config, self.scenario, self.mode)
+        self.run_id = self.offer.run_id
         self.lost: set[str] = set()     # controllers replaced by their fallback
         self.events: list[dict] = []
 
@@ -74,14 +83,17 @@ class Plant:
 
     def start(self) -> None:
         expected = self.expected_subscribers()
-        self.node.get_logger().info(f"waiting for {sorted(self.wait_for) or 'nobody'}")
+        self.node.get_logger().info(
+            f"run {self.run_id}: {self.scenario}/{self.mode}; waiting for {sorted(self.wait_for) or 'nobody'}")
+        self.offer.publish()
+        inputs = [n for n, who in CONTROLLERS.items() if who in self.wait_for]
 
         def all_ready() -> bool:
-            return (self.wait_for <= self.ready.collect() and publishers_matched(self.pubs, expected)
-                    and subscriptions_matched(self.inbox, [n for n, who in CONTROLLERS.items()
-                                                            if who in self.wait_for]))
+            return (self.wait_for <= self.offer.answers() and publishers_matched(self.pubs, expected)
+                    and subscriptions_matched(self.inbox, inputs))
         wait_until(all_ready, self.startup_timeout_s, "the controllers and the recorder (ready handshake)")
-        self.ready.announce()
+        check_inputs(self.inbox, inputs, self.node)
+        self.offer.board.announce(self.run_id)
 
     def commands(self) -> tuple[list[float], float]:
         """The controllers' commands of this step, or their fallbacks."""
@@ -111,8 +123,19 @@ class Plant:
 
     def run(self) -> int:
         self.start()
+        try:
+            return self._loop()
+        except Interrupted as exc:
+            # tell the others, so a graph started by hand does not wait for us
+            self.status_pub.publish(self._string({"state": "interrupted", "run_id": self.run_id,
+                                                  "reason": str(exc), "steps": self.session.step_index}))
+            deliver_all([self.status_pub], 1.0)
+            raise
+
+    def _loop(self) -> int:
         session = self.session
-        self.status_pub.publish(self._string({"state": "running", "steps": 0}))
+        inputs = [n for n, who in CONTROLLERS.items() if who in self.wait_for]
+        self.status_pub.publish(self._string({"state": "running", "steps": 0, "run_id": self.run_id}))
         clock = time.perf_counter
         started = previous = clock()
         step_wall_s = []
@@ -127,13 +150,15 @@ class Plant:
             if session.finished:
                 break
             session.advance(torque, correction)
+            if session.step_index % CROWD_CHECK_STEPS == 0:
+                check_inputs(self.inbox, inputs, self.node)
             now = clock()
             step_wall_s.append(now - previous)
             previous = now
         wall = clock() - started
         steps = session.step_index + 1
         self.status_pub.publish(self._string({
-            "state": "finished", "steps": steps, "sim_time_s": session.time_s, "wall_time_s": wall,
+            "state": "finished", "run_id": self.run_id, "steps": steps, "sim_time_s": session.time_s, "wall_time_s": wall,
             "stopped": session.stopped, "fallbacks": self.events,
             "median_step_us": 1e6 * statistics.median(step_wall_s) if step_wall_s else None}))
         deliver_all([*self.pubs.values(), self.status_pub, self.events_pub], 10.0)

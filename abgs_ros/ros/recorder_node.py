@@ -15,11 +15,14 @@ from pathlib import Path
 
 from rclpy.serialization import deserialize_message
 
+from ..errors import Interrupted, RunFailed
+from ..outputs import write_text_atomic
 from ..io.bag import BagWriter, qos_profiles_yaml
 from . import contract as c
-from .lockstep import Inbox, ReadyBoard, subscriptions_matched, wait_until
+from .handshake import check_alone, check_inputs, join_run
+from .lockstep import Inbox, subscriptions_matched, wait_until
 from .messages import NS
-from .node_main import Stop, run_node
+from .node_main import run_node
 from .node_params import declare_config
 
 EXTRA_PARAMETERS = {
@@ -33,30 +36,44 @@ EXTRA_PARAMETERS = {
 class Recorder:
     def __init__(self, node):
         self.node = node
-        self.config, run = declare_config(node, EXTRA_PARAMETERS)
-        self.run_values = run
+        declared = declare_config(node, EXTRA_PARAMETERS)
+        run = declared.run
         out = run["recorder.output_dir"]
         if not out:
             from ..model.params import ConfigError
 
             raise ConfigError("recorder.output_dir", "required: the bag directory to write")
         self.out = Path(out)
-        self.period_ns = round(self.config.sim.control_period_s * NS)
         self.drain_timeout_s = float(run["recorder.drain_timeout_s"])
         self.startup_timeout_s = float(run["recorder.startup_timeout_s"])
         self.batch_period_s = float(run["recorder.batch_period_s"])
+        check_alone(node, ())
+        # the plant's configuration, never this node's defaults: metrics describe the run
+        self.membership = join_run(node, declared.values, declared.defaults, self.startup_timeout_s)
+        self.config = self.membership.config
+        self.scenario, self.mode = self.membership.scenario, self.membership.mode
+        self.period_ns = round(self.config.sim.control_period_s * NS)
         self.inbox = Inbox(node, c.STEP_TOPICS, raw=True, status=(c.EVENTS, c.RUN_STATUS))
-        self.ready = ReadyBoard(node)
         self.writer = BagWriter(self.out, overwrite=True)
         for topic in c.STEP_TOPICS:
             self.writer.add_topic(self.bag_name(topic.name), topic.type_name,
                                   qos_profiles_yaml(c.LOCKSTEP_HISTORY_DEPTH))
-        for topic in (c.EVENTS, c.RUN_STATUS):
+        for topic in (c.EVENTS, c.RUN_STATUS, c.RUN_CONFIG):
             self.writer.add_topic("/" + topic.name, topic.type_name,
                                   qos_profiles_yaml(100, durability="transient_local"))
         self.counts = {t.name: 0 for t in c.ALL_TOPICS}
+        self._record_offer()
         self.status: dict = {}
         self.events: list[dict] = []
+
+    def _record_offer(self) -> None:
+        """The run's configuration goes into the bag: a bag says what run it holds."""
+        from rclpy.serialization import serialize_message
+
+        msg = c.message_class(c.STRING)()
+        msg.data = json.dumps(self.membership.offer)
+        self.writer.write("/" + c.RUN_CONFIG.name, serialize_message(msg), 0)
+        self.counts[c.RUN_CONFIG.name] += 1
 
     @staticmethod
     def bag_name(topic: str) -> str:
@@ -82,10 +99,14 @@ class Recorder:
                 self.counts[topic.name] += 1
                 n += 1
                 payload = json.loads(deserialize_message(data, c.message_class(c.STRING)).data)
-                if topic is c.RUN_STATUS:
-                    self.status = payload
-                else:
+                if topic is not c.RUN_STATUS:
                     self.events.append(payload)
+                elif payload.get("run_id") == self.membership.run_id:
+                    self.status = payload
+        if self.status.get("state") == "interrupted":
+            raise RunFailed(f"the plant stopped the run at step {self.status.get('steps')}: "
+                            f"{self.status.get('reason')}")
+        check_inputs(self.inbox, [t.name for t in c.STEP_TOPICS], self.node)
         return n
 
     def complete(self) -> bool:
@@ -96,9 +117,13 @@ class Recorder:
     def run(self) -> int:
         names = [t.name for t in c.STEP_TOPICS]
         try:
-            wait_until(lambda: subscriptions_matched(self.inbox, names), self.startup_timeout_s,
+            def matched() -> bool:
+                self.membership.check()
+                return subscriptions_matched(self.inbox, names)
+            wait_until(matched, self.startup_timeout_s,
                        "every publisher of the graph")
-            self.ready.announce()
+            check_inputs(self.inbox, names, self.node)
+            self.membership.ready()
             finished_at = None
             while not self.complete():
                 # batches, not a wake-up per message: the recorder is not in the lockstep,
@@ -110,14 +135,32 @@ class Recorder:
                     if time.monotonic() - finished_at > self.drain_timeout_s:
                         break  # a controller died: record what came and say what is missing
             self.drain()
-        except Stop:
-            self.drain()
-            self.finish(interrupted=True)
+        except Interrupted:
+            self._close_incomplete("interrupted")
+            raise
+        except RunFailed:
+            self._close_incomplete("failed")
             raise
         return self.finish(interrupted=False)
 
-    def finish(self, interrupted: bool) -> int:
-        self.writer.close({"abgs_scenario": self.run_values["run.scenario"], "abgs_mode": self.run_values["run.mode"]})
+    def _close_incomplete(self, why: str) -> None:
+        try:
+            self.drain()
+        except RunFailed:
+            pass  # what came is in the bag; the reason is already on its way out
+        self.finish(interrupted=True, status=why)
+        if self.counts[c.CLOCK_TOPIC.name] == 0:
+            # the run never started: a bag of no step is no record of anything
+            for path in (self.writer.mcap_path, self.writer.metadata_path):
+                path.unlink(missing_ok=True)
+
+    def _custom_data(self, status: str) -> dict:
+        return {"abgs_run_id": self.membership.run_id, "abgs_scenario": self.scenario,
+                "abgs_mode": self.mode, "abgs_status": status,
+                "abgs_parameters_sha256": self.config.sha256()}
+
+    def finish(self, interrupted: bool, status: str = "complete") -> int:
+        self.writer.close(self._custom_data(status))
         steps = self.status.get("steps")
         missing = {t.name: steps - self.counts[t.name] for t in c.STEP_TOPICS
                    if steps is not None and self.counts[t.name] < steps}
@@ -128,14 +171,16 @@ class Recorder:
         from ..sim.metrics import compute_metrics
 
         series = series_from_bag(self.out, self.config)
-        metrics = compute_metrics(self.config, self.run_values["run.scenario"], self.run_values["run.mode"],
+        metrics = compute_metrics(self.config, self.scenario, self.mode,
                                   "graph", series, float(self.status.get("wall_time_s", 0.0)))
+        metrics["run_id"] = self.membership.run_id
+        metrics["namespace"] = self.node.get_namespace()
         metrics["messages"] = {self.bag_name(t.name): self.counts[t.name] for t in c.ALL_TOPICS}
         metrics["missing_messages"] = {self.bag_name(k): v for k, v in missing.items()}
         metrics["fallbacks"] = [e for e in self.events if e.get("kind") == "fallback"]
         metrics["events"] = self.events
         metrics["median_step_us"] = self.status.get("median_step_us")
-        (self.out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        write_text_atomic(self.out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
         self.node.get_logger().info(f"wrote {self.out} ({sum(self.counts.values())} messages)")
         return 0
 

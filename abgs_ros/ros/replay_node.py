@@ -14,13 +14,15 @@ A bag without /clock gets one synthesized from the log times.  A truncated bag
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
 import yaml
 
-from ..exit_status import BAD_INPUT, FAILED, INTERRUPTED
+from .. import shutdown
+from ..cliargs import Parser, number
+from ..errors import Interrupted
+from ..exit_status import BAD_INPUT, FAILED
 from ..io.bag import BagError, BagReader
 from .contract import CLOCK, message_class
 from .env import ensure_localhost_discovery
@@ -124,7 +126,11 @@ def _ros_main(argv: list[str]) -> int:
         if not bag:
             print("replay: error: bag: required (-p bag:=PATH)", file=sys.stderr)
             return BAD_INPUT
-        return _checked(lambda: replay(node, bag, float(rate), bool(loop), None, log=node.get_logger().info))
+        try:
+            return _checked(lambda: replay(node, bag, float(rate), bool(loop), None,
+                                           log=node.get_logger().info))
+        except Interrupted as exc:  # a replay that is stopped has done its job: no message
+            return exc.exit_status
     return run_node("replay", body, argv)
 
 
@@ -140,16 +146,15 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if "--ros-args" in argv:
         return _ros_main(argv)
-    parser = argparse.ArgumentParser(prog="abgs replay", description="republish a bag with /clock")
+    parser = Parser(prog="abgs replay", description="republish a bag with /clock")
     parser.add_argument("bag", help="bag directory (or its .mcap file)")
-    parser.add_argument("--rate", type=float, default=1.0, help="1 = real time; 0 = as fast as possible")
+    parser.add_argument("--rate", type=number(0.0, 1e6), default=1.0,
+                        help="1 = real time; 0 = as fast as possible")
     parser.add_argument("--loop", action="store_true")
     parser.add_argument("--topics", nargs="+", metavar="TOPIC")
-    parser.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+    parser.add_argument("--wait-for-subscribers", type=number(0, 1000, kind=int), default=0, metavar="N",
                         help="start only when every topic has N subscribers (default: after 1 s of discovery)")
     args = parser.parse_args(argv)
-    if args.rate < 0:
-        parser.error("--rate must be >= 0")
     try:
         BagReader(args.bag)
     except BagError as exc:
@@ -157,17 +162,22 @@ def main(argv: list[str] | None = None) -> int:
         return BAD_INPUT
     ensure_localhost_discovery()
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init()
-    node = rclpy.create_node("replay")
+    shutdown.install("replay")  # before rclpy's, which would shut the context under us
+    node = None
     try:
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node("replay")
         return _checked(lambda: replay(node, args.bag, args.rate, args.loop, args.topics,
                                        log=lambda text: print(text, file=sys.stderr),
                                        wait_for_subscribers=args.wait_for_subscribers))
-    except KeyboardInterrupt:
-        return INTERRUPTED
+    except Interrupted as exc:  # a replay that is stopped has done its job: no message
+        return exc.exit_status
     finally:
-        node.destroy_node()
+        shutdown.ignore_further()
+        if node is not None:
+            node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
 

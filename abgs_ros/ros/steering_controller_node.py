@@ -16,17 +16,23 @@ from . import contract as c
 from .controller_node import ControllerLoop
 from .messages import scalar, scalar_value, twist_tuple, wheel_values
 from .node_main import run_node
+from .handshake import check_alone, join_run
 from .node_params import declare_config
 
 ZERO4 = NO_WHEEL_VALUES
 
+#: wall time to wait for the plant's offer of a run [s]
+STARTUP_TIMEOUT_S = 60.0
+
 
 def build(node) -> ControllerLoop:
-    config, run = declare_config(node, {"steering_controller.input_timeout_s": (
+    declared = declare_config(node, {"steering_controller.input_timeout_s": (
         0.5, "wall time to wait for the slip controller's inputs before carrying on without them [s]")})
-    scenario = run["run.scenario"]
+    check_alone(node, (c.STEERING_CORRECTION.name,))
+    membership = join_run(node, declared.values, declared.defaults, STARTUP_TIMEOUT_S)
+    config, scenario = membership.config, membership.scenario
     k_us = Driver.for_scenario(config, config.scenario(scenario)).understeer_gradient
-    controller = make_controllers(config, scenario, run["run.mode"], k_us).steering
+    controller = make_controllers(config, scenario, membership.mode, k_us).steering
 
     def compute(got: dict) -> dict:
         slip = wheel_values(got[c.WHEEL_SLIP.name]) if c.WHEEL_SLIP.name in got else ZERO4
@@ -35,9 +41,9 @@ def build(node) -> ControllerLoop:
                                      slip, torque)
         return {c.STEERING_CORRECTION.name: scalar(correction)}
 
-    return ControllerLoop(node, c.STEERING_CONTROLLER_INPUTS, (c.STEERING_CORRECTION,), compute,
+    return ControllerLoop(node, membership, c.STEERING_CONTROLLER_INPUTS, (c.STEERING_CORRECTION,), compute,
                           delayed=(c.WHEEL_SLIP.name, c.BRAKE_TORQUE.name),
-                          input_timeout_s=float(run["steering_controller.input_timeout_s"]))
+                          input_timeout_s=float(declared.run["steering_controller.input_timeout_s"]))
 
 
 def main(argv: list[str] | None = None) -> int:
