@@ -22,7 +22,7 @@ from abgs_ros.sim.engine import run_inprocess
 from abgs_ros.sim.metrics import compute_metrics
 
 NOT_PHYSICS = {"engine", "wall_time_s", "real_time_factor", "messages", "fallbacks", "events",
-               "missing_messages", "logs", "median_step_us"}
+               "missing_messages", "logs", "median_step_us", "run_id", "namespace"}
 STEP_NAMES = ["/" + t.name.lstrip("/") for t in STEP_TOPICS]
 _DOMAINS = iter(range(100 + os.getpid() % 40 * 2, 200))  # conftest: 1..100, replay: 200..229
 
@@ -149,8 +149,9 @@ def test_killed_slip_controller_falls_back(config, tmp_path):
         threading.Thread(target=watch, daemon=True).start()
 
     out = tmp_path / "killed"
+    # the root namespace: the watcher listens to /clock
     graph = run_graph(config, "straight_dry", "abs", out, domain_id=dom, on_started=kill_when_braking,
-                      expendable=("slip_controller",))
+                      namespace="/")
     assert killed.is_set()
     fallbacks = graph["fallbacks"]
     assert fallbacks and fallbacks[0]["controller"] == "slip_controller"
@@ -185,3 +186,22 @@ def test_report_on_a_graph_bag(straight_dry_run, tmp_path):
         check_png(tmp_path / "report" / f"{stem}.png")
     text = (tmp_path / "report" / "report.md").read_text()
     assert repr(graph["stopping_distance_m"]) in text and repr(graph["braking_efficiency"]) in text
+
+
+def test_a_run_on_a_fallback_exits_1_and_says_so(monkeypatch, capsys, tmp_path):
+    """The run completed, but not with the controllers asked for: never status 0."""
+    from abgs_ros import cli
+
+    fallback = {"kind": "fallback", "controller": "slip_controller", "fallback": "driver request",
+                "time_s": 1.234, "step": 1234}
+
+    def fake_run_one(config, scenario, mode, engine, out, progress=None, **_):
+        return {"scenario": scenario, "mode": mode, "engine": engine, "steps": 10,
+                "sim_time_s": 0.01, "fallbacks": [fallback]}
+    monkeypatch.setattr(cli, "run_one", fake_run_one)
+    status = cli.main(["run", "--scenario", "straight_dry", "--engine", "graph",
+                       "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 1
+    assert err[-1].startswith("abgs: error: the run completed on a fallback (slip_controller")
+    assert "1.234 s" in err[-1]

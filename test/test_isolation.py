@@ -1,0 +1,146 @@
+"""Graphs that share a ROS domain, and nodes started by hand with their own parameters.
+
+The reference for every number is the in-process engine with the configuration the
+plant was given: a graph that heard another graph, or a recorder that used its own
+defaults, would differ from it.
+"""
+import json
+import time
+
+import pytest
+from conftest import python_cmd
+
+from abgs_ros.model.params import load_config
+from abgs_ros.sim.engine import run_inprocess
+from abgs_ros.sim.metrics import compute_metrics
+
+NOT_PHYSICS = {"engine", "wall_time_s", "real_time_factor", "messages", "fallbacks", "events",
+               "missing_messages", "logs", "median_step_us", "run_id", "namespace"}
+MODULES = {"plant": "abgs_ros.ros.plant_node", "slip_controller": "abgs_ros.ros.slip_controller_node",
+           "steering_controller": "abgs_ros.ros.steering_controller_node",
+           "recorder": "abgs_ros.ros.recorder_node"}
+
+
+def physics(metrics: dict) -> dict:
+    return {k: v for k, v in metrics.items() if k not in NOT_PHYSICS}
+
+
+def reference(scenario: str, mode: str, overrides=None) -> dict:
+    config = load_config(overrides=overrides)
+    result = run_inprocess(config, scenario, mode)
+    return compute_metrics(config, scenario, mode, "graph", result.series, result.wall_time_s)
+
+
+def abgs_run(spawn, env, scenario, mode, out, *extra):
+    cmd = python_cmd("-m", "abgs_ros.cli", "run", "--engine", "graph", "--scenario", scenario,
+                     "--mode", mode, "--out", out, *extra)
+    return spawn(cmd, env=env)
+
+
+def finish(proc, timeout_s=180):
+    proc.wait(timeout=timeout_s)
+    return proc.returncode, proc.out(), proc.err()
+
+
+def test_three_graphs_on_one_domain_give_their_solo_numbers(spawn, ros_domain, tmp_path):
+    runs = [("straight_dry", "integrated"), ("straight_wet", "abs"), ("straight_dry_mu08", "none")]
+    procs = [abgs_run(spawn, ros_domain, s, m, tmp_path / s) for s, m in runs]
+    for (scenario, mode), proc in zip(runs, procs):
+        status, _, err = finish(proc)
+        assert status == 0, err
+        metrics = json.loads((tmp_path / scenario / "metrics.json").read_text())
+        assert physics(metrics) == physics(reference(scenario, mode)), scenario
+        steps = metrics["steps"]
+        assert all(n == steps for name, n in metrics["messages"].items()
+                   if name not in ("/diagnostics/events", "/diagnostics/run_status",
+                                   "/diagnostics/run_config")), metrics["messages"]
+    namespaces = {json.loads((tmp_path / s / "metrics.json").read_text())["namespace"]
+                  for s, _ in runs}
+    assert len(namespaces) == 3
+
+
+def test_a_second_graph_in_one_namespace_refuses_at_once(spawn, ros_domain, tmp_path):
+    first = abgs_run(spawn, ros_domain, "straight_dry", "abs", tmp_path / "first",
+                     "--namespace", "/shared")
+    deadline = time.monotonic() + 60
+    while not list((tmp_path / "first").glob("*.mcap")) and time.monotonic() < deadline:
+        time.sleep(0.1)  # the recorder opens its bag once it joined the run
+    time.sleep(1.0)
+    started = time.monotonic()
+    second = abgs_run(spawn, ros_domain, "split_mu", "integrated", tmp_path / "second",
+                      "--namespace", "/shared")
+    status, _, err = finish(second, 60)
+    assert status == 1
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("abgs: error:"), err
+    assert "namespace /shared" in lines[0] and "Traceback" not in err
+    assert time.monotonic() - started < 20
+    assert not (tmp_path / "second" / "metrics.json").exists()
+    status, _, err = finish(first)
+    assert status == 0, err
+    metrics = json.loads((tmp_path / "first" / "metrics.json").read_text())
+    assert physics(metrics) == physics(reference("straight_dry", "abs"))
+
+
+def node(spawn, env, name, *params):
+    args = [a for p in params for a in ("-p", p)]
+    return spawn(python_cmd("-m", MODULES[name], "--ros-args", *args), env=env)
+
+
+def test_nodes_started_by_hand_adopt_the_plants_parameters(spawn, ros_domain, tmp_path):
+    """The plant alone is told the scenario and the mass; the metrics are of that run."""
+    out = tmp_path / "by_hand"
+    others = [node(spawn, ros_domain, "recorder", f"recorder.output_dir:={out}"),
+              node(spawn, ros_domain, "slip_controller"), node(spawn, ros_domain, "steering_controller")]
+    plant = node(spawn, ros_domain, "plant", "run.scenario:=straight_wet", "run.mode:=abs",
+                 "vehicle.mass_kg:=1650.0")
+    assert finish(plant)[0] == 0, plant.err()
+    for proc in others:
+        assert finish(proc, 60)[0] == 0, proc.err()
+    metrics = json.loads((out / "metrics.json").read_text())
+    overrides = {"vehicle.mass_kg": 1650.0}
+    assert metrics["scenario"] == "straight_wet" and metrics["mode"] == "abs"
+    assert metrics["parameters_sha256"] == load_config(overrides=overrides).sha256()
+    assert physics(metrics) == physics(reference("straight_wet", "abs", overrides))
+
+
+@pytest.mark.parametrize("who, given, key", [
+    ("slip_controller", "run.mode:=none", "run.mode"),
+    ("recorder", "run.scenario:=split_mu", "run.scenario"),
+    ("steering_controller", "vehicle.mass_kg:=3000.0", "vehicle.mass_kg"),
+])
+def test_a_node_given_other_values_refuses_naming_the_keys(spawn, ros_domain, tmp_path, who, given,
+                                                            key):
+    out = tmp_path / "refused"
+    params = {"recorder": [f"recorder.output_dir:={out}"]}
+    if who in params:
+        params[who].append(given)
+    else:
+        params[who] = [given]
+    procs = {name: node(spawn, ros_domain, name, *params.get(name, []))
+             for name in ("recorder", "slip_controller", "steering_controller", "plant")}
+    started = time.monotonic()
+    status, _, err = finish(procs[who], 60)
+    assert status == 2, err
+    line = err.strip().splitlines()[-1]
+    assert line.startswith(f"{who}: error: parameters differ from the plant's") and key in line
+    status, _, err = finish(procs["plant"], 60)
+    assert status == 1 and f"{who} refused the run" in err and key in err
+    for name, proc in procs.items():
+        finish(proc, 30)
+        assert proc.returncode != 0, name
+        assert "Traceback" not in proc.err(), name
+    assert time.monotonic() - started < 30
+    assert not (out / "metrics.json").exists()
+
+
+def test_a_stray_node_cannot_join_a_new_run(spawn, ros_domain, tmp_path):
+    """A slip controller left running: the next graph in its namespace refuses."""
+    stray = node(spawn, ros_domain, "slip_controller")
+    time.sleep(3.0)
+    run = abgs_run(spawn, ros_domain, "straight_dry", "abs", tmp_path / "run", "--namespace", "/")
+    status, _, err = finish(run, 60)
+    assert status == 1 and "/slip_controller" in err and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "run" / "metrics.json").exists()
+    assert stray.poll() is None or stray.returncode != 0

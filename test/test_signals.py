@@ -1,0 +1,156 @@
+"""Stop signals: every command stops within seconds, leaves no process behind, finishes
+its bag, says so in one line and exits 128 + the signal's number.
+
+Each command is started in a session of its own and signalled alone (as ``kill PID``
+does); a terminal's Ctrl-C is the double-SIGINT case.  The processes it started are
+listed from /proc before the signal and must all be gone after it.
+"""
+import os
+import signal
+import time
+from pathlib import Path
+
+import pytest
+from conftest import python_cmd
+
+from abgs_ros.io.bag import BagReader
+
+ABGS = ("-m", "abgs_ros.cli")
+
+
+def descendants(pid: int) -> set[int]:
+    """Every live process below ``pid`` (children started in sessions of their own too)."""
+    parents = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            fields = stat[stat.rindex(")") + 2:].split()
+            if fields[0] != "Z":
+                parents[int(entry)] = int(fields[1])
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {child for child, parent in parents.items() if parent in frontier} - found
+        found |= frontier
+    return found
+
+
+def alive(pids) -> set[int]:
+    left = set()
+    for pid in pids:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text()
+        except OSError:
+            continue
+        if state[state.rindex(")") + 2] != "Z":
+            left.add(pid)
+    return left
+
+
+def wait_for(predicate, timeout_s: float, what: str):
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.05)
+
+
+def stop_and_check(proc, signals, expected_status, settle_s=15.0):
+    """Send ``signals`` (0.2 s apart), then: status, one stderr line, no process left."""
+    children = descendants(proc.pid)
+    for sig in signals:
+        os.kill(proc.pid, sig)
+        time.sleep(0.2)
+    started = time.monotonic()
+    proc.wait(timeout=settle_s)
+    assert time.monotonic() - started < settle_s
+    assert proc.returncode == expected_status, proc.err()
+    wait_for(lambda: not alive(children), 5.0, f"the children {sorted(alive(children))} to end")
+    err = proc.err()
+    assert "Traceback" not in err and "Traceback" not in proc.out()
+    return err.strip().splitlines()
+
+
+GRAPH_CASES = [
+    ("sigterm", [signal.SIGTERM], 143),
+    ("sigint", [signal.SIGINT], 130),
+    ("double_sigint", [signal.SIGINT, signal.SIGINT], 130),
+    ("sighup", [signal.SIGHUP], 129),
+]
+
+
+@pytest.mark.parametrize("name, signals, status", GRAPH_CASES, ids=[c[0] for c in GRAPH_CASES])
+def test_graph_run_stops_cleanly(spawn, ros_domain, tmp_path, name, signals, status):
+    out = tmp_path / "run"
+    proc = spawn(python_cmd(*ABGS, "run", "--engine", "graph", "--scenario", "split_mu",
+                            "--out", out), env=ros_domain)
+    # braking has begun once the bag holds a few seconds of steps
+    wait_for(lambda: any(f.stat().st_size > 200_000 for f in out.glob("*.mcap")), 90,
+             "the bag to grow")
+    assert len(descendants(proc.pid)) >= 4
+    lines = stop_and_check(proc, signals, status)
+    assert len(lines) == 1 and lines[0].startswith(f"abgs: interrupted by {signals[0].name}")
+    assert not (out / "metrics.json").exists()
+    counts = BagReader(out).message_counts()  # closed by the recorder: readable, no damage
+    assert counts["/clock"] > 200
+    assert not BagReader(out).problems
+
+
+@pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_inprocess_run_stops_and_writes_nothing(spawn, tmp_path, sig, status):
+    out = tmp_path / "run"
+    proc = spawn(python_cmd(*ABGS, "run", "--scenario", "split_mu", "--set",
+                            "scenarios.split_mu.duration_s=60", "--set", "sim.max_duration_s=60",
+                            "--set", "scenarios.split_mu.brake_request_nm=0", "--out", out))
+    time.sleep(4.0)
+    lines = stop_and_check(proc, [sig], status)
+    assert lines == [f"abgs: interrupted by {sig.name}"]
+    assert not (out / "metrics.json").exists() and not (out / "timeseries.csv").exists()
+
+
+def test_killed_abgs_takes_its_nodes_along(spawn, ros_domain, tmp_path):
+    out = tmp_path / "run"
+    proc = spawn(python_cmd(*ABGS, "run", "--engine", "graph", "--scenario", "split_mu",
+                            "--out", out), env=ros_domain)
+    wait_for(lambda: any(f.stat().st_size > 100_000 for f in out.glob("*.mcap")), 90,
+             "the bag to grow")
+    children = descendants(proc.pid)
+    assert len(children) >= 4
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=5)
+    wait_for(lambda: not alive(children), 10.0, "the nodes to die with their parent")
+    assert BagReader(out).message_counts()["/clock"] > 0  # the recorder closed it on SIGTERM
+
+
+def test_compare_stops_its_workers(spawn, tmp_path):
+    proc = spawn(python_cmd(*ABGS, "compare", "--jobs", "2", "--out", tmp_path / "cmp"))
+    wait_for(lambda: len(descendants(proc.pid)) >= 2, 60, "the workers")
+    time.sleep(2.0)
+    lines = stop_and_check(proc, [signal.SIGTERM], 143)
+    assert lines == ["abgs: interrupted by SIGTERM"]
+    assert not (tmp_path / "cmp" / "compare.md").exists()
+
+
+def clock_bag(path: Path, seconds: int) -> Path:
+    """A bag of /clock alone, 1 kHz for ``seconds`` of simulated time (no ROS needed)."""
+    from abgs_ros.io.bag import BagWriter, qos_profiles_yaml
+    from abgs_ros.ros import cdr
+    from abgs_ros.ros.contract import CLOCK
+
+    writer = BagWriter(path)
+    writer.add_topic("/clock", CLOCK, qos_profiles_yaml(10))
+    for k in range(seconds * 1000):
+        writer.write("/clock", cdr.encode_clock(k * 1_000_000), k * 1_000_000)
+    writer.close()
+    return path
+
+
+@pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_replay_ends_quietly(spawn, ros_domain, tmp_path, sig, status):
+    bag = clock_bag(tmp_path / "bag", seconds=20)
+    proc = spawn(python_cmd(*ABGS, "replay", bag, "--rate", "0.5"), env=ros_domain)
+    time.sleep(4.0)
+    assert proc.poll() is None, proc.err()
+    stop_and_check(proc, [sig], status)
+    assert "error" not in proc.err()
