@@ -11,16 +11,19 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from .exit_status import BAD_INPUT, FAILED, INTERRUPTED
+from . import shutdown
+from .cliargs import Parser, name_list, number
+from .errors import AbgsError, BadInput, Interrupted, RunFailed, io_error
+from .exit_status import FAILED, INTERRUPTED
 from .jit import ensure_compiled
 from .model.params import MODES, ConfigError, load_config, parse_override
+from .outputs import check_writable_dir, write_atomic, write_text_atomic
 
 
 
-class UsageError(Exception):
+class UsageError(BadInput):
     """Bad input that is not a configuration key (exit status 2)."""
 
 
@@ -73,7 +76,7 @@ def summary_line(m: dict) -> str:
 
 
 def run_one(config, scenario: str, mode: str, engine: str, out: Path | None, progress=None,
-            write_series: bool = True) -> dict:
+            write_series: bool = True, namespace: str | None = None) -> dict:
     """Run one scenario in one mode; write metrics.json (and the series or bag) to ``out``."""
     from .sim.metrics import compute_metrics
 
@@ -83,7 +86,11 @@ def run_one(config, scenario: str, mode: str, engine: str, out: Path | None, pro
     if engine == "graph":
         from .ros.launcher import run_graph
 
-        return run_graph(config, scenario, mode, out)
+        def say(text: str) -> None:
+            print(f"abgs: {text}", file=sys.stderr, flush=True)
+
+        return run_graph(config, scenario, mode, out, namespace=namespace,
+                         log=say if progress is not None else None)
     from .sim.engine import run_inprocess
 
     result = run_inprocess(config, scenario, mode, progress)
@@ -95,12 +102,19 @@ def run_one(config, scenario: str, mode: str, engine: str, out: Path | None, pro
 
         from .model.params import parameter_file
 
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-        params = parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
-        (out / "parameters.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            # a rerun that fails half-way must not leave the last run's metrics beside
+            # this run's series
+            (out / "metrics.json").unlink(missing_ok=True)
+        except OSError as exc:
+            raise io_error(exc, "create") from None
         if write_series:
-            result.series.write_csv(out / "timeseries.csv")
+            write_atomic(out / "timeseries.csv", result.series.write_csv)
+        params = parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
+        write_text_atomic(out / "parameters.yaml", yaml.safe_dump(params, sort_keys=False))
+        # last: a metrics.json says the directory is complete
+        write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     return metrics
 
 
@@ -109,21 +123,55 @@ def cmd_run(args) -> int:
     config = _config(args)
     config.scenario(args.scenario)
     out = Path(args.out) if args.out else _default_out(args.scenario, args.mode, args.engine)
+    check_writable_dir(out)  # before the run: a bad --out wastes no simulation
     progress = _progress_printer(f"{args.scenario}/{args.mode}")
-    metrics = run_one(config, args.scenario, args.mode, args.engine, out, progress)
+    metrics = run_one(config, args.scenario, args.mode, args.engine, out, progress,
+                      namespace=getattr(args, "namespace", None))
     if progress:
         sys.stderr.write("\n")
     print(summary_line(metrics))
     print(f"wrote {out}/metrics.json" + (" and the bag" if args.engine == "graph" else " and timeseries.csv"))
     if metrics.get("fallbacks"):
-        print(f"fallbacks: {json.dumps(metrics['fallbacks'])}")
+        raise RunFailed(fallback_message(metrics["fallbacks"]))
     return 0
 
 
+def fallback_message(fallbacks: list[dict]) -> str:
+    """One line: the run completed, but not with the controllers it was meant to have."""
+    parts = [f"{f.get('controller')} replaced by {f.get('fallback')} at t = {f.get('time_s', 0):.3f} s"
+             for f in fallbacks]
+    return ("the run completed on a fallback (" + "; ".join(parts)
+            + "): metrics.json describes that run, not the controllers asked for")
+
+
 def _compare_job(job):
+    """One run of a comparison; errors come back as values (AbgsError's subclasses
+    take other constructor arguments than their message and do not unpickle)."""
+    from .errors import AbgsError
+
     files, overrides, scenario, mode, engine, out = job
-    config = load_config(files, overrides)
-    return run_one(config, scenario, mode, engine, out, write_series=engine == "inprocess")
+    try:
+        config = load_config(files, overrides)
+        return run_one(config, scenario, mode, engine, out, write_series=engine == "inprocess")
+    except AbgsError as exc:
+        return {"error": str(exc), "exit_status": exc.exit_status, "scenario": scenario, "mode": mode}
+
+
+def _compare_results(jobs: list, workers: int):
+    """The jobs' metrics in order; on a stop signal or an error the workers are killed
+    (they die with us anyway: shutdown.worker_init)."""
+    if workers == 1:
+        yield from map(_compare_job, jobs)
+        return
+    import multiprocessing
+
+    pool = multiprocessing.get_context("fork").Pool(workers, initializer=shutdown.worker_init)
+    try:
+        yield from pool.imap(_compare_job, jobs)
+        pool.close()
+    finally:
+        pool.terminate()
+        pool.join()
 
 
 COMPARE_COLUMNS = (
@@ -146,16 +194,19 @@ def markdown_table(rows: list[dict]) -> str:
 
 def cmd_compare(args) -> int:
     config = _config(args)
-    scenarios = args.scenarios.split(",") if args.scenarios else [
+    # a name listed twice would be two runs writing one directory
+    scenarios = list(dict.fromkeys(args.scenarios)) if args.scenarios else [
         n for n, s in config.scenarios.items() if s.brakes]
-    modes = args.modes.split(",") if args.modes else list(MODES)
+    modes = list(dict.fromkeys(args.modes)) if args.modes else list(MODES)
     for name in scenarios:
-        config.scenario(name)
+        if name not in config.scenarios:
+            raise ConfigError("--scenarios", f"unknown scenario {name!r}; allowed: "
+                              + ", ".join(sorted(config.scenarios)))
     for mode in modes:
         if mode not in MODES:
             raise ConfigError("--modes", f"unknown mode {mode!r}; allowed: {', '.join(MODES)}")
     out = Path(args.out) if args.out else Path("runs") / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
-    out.mkdir(parents=True, exist_ok=True)
+    check_writable_dir(out)
     files = [Path(f) for f in args.params_file] if args.params_file else None
     overrides = _overrides(args.set)
     jobs = [(files, overrides, s, m, args.engine, out / f"{s}-{m}") for s in scenarios for m in modes]
@@ -163,12 +214,13 @@ def cmd_compare(args) -> int:
     rows: list[dict] = []
     workers = 1 if args.engine == "graph" else max(1, min(args.jobs, len(jobs)))
     show = sys.stderr.isatty()
-    if workers == 1:
-        results = map(_compare_job, jobs)
-    else:
-        pool = ProcessPoolExecutor(max_workers=workers)
-        results = pool.map(_compare_job, jobs)
-    for i, metrics in enumerate(results, 1):
+    for i, metrics in enumerate(_compare_results(jobs, workers), 1):
+        if "error" in metrics:
+            from .errors import AbgsError
+
+            failure = AbgsError(f"{metrics['scenario']}/{metrics['mode']}: {metrics['error']}")
+            failure.exit_status = metrics["exit_status"]
+            raise failure
         rows.append(metrics)
         if show:
             sys.stderr.write(f"\r{i}/{len(jobs)} runs done")
@@ -176,14 +228,15 @@ def cmd_compare(args) -> int:
     if show:
         sys.stderr.write("\n")
     table = markdown_table(rows)
-    (out / "compare.md").write_text(f"# abgs compare ({args.engine} engine)\n\n{table}\n")
-    (out / "compare.json").write_text(json.dumps(rows, indent=2) + "\n")
     charts = []
     try:
         from .io.report import compare_charts
         charts = compare_charts(rows, out)
     except ImportError:
         pass
+    # last, as a run's metrics.json: the table says the comparison is complete
+    write_text_atomic(out / "compare.md", f"# abgs compare ({args.engine} engine)\n\n{table}\n")
+    write_text_atomic(out / "compare.json", json.dumps(rows, indent=2) + "\n")
     print(table)
     print(f"\nwrote {out}/compare.md, compare.json" + (f" and {len(charts)} charts" if charts else ""))
     return 0
@@ -205,7 +258,7 @@ def _forward(module: str, argv: list[str]) -> int:
 
 # ------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="abgs", description="AB-GS braking simulator (ROS 2).")
+    parser = Parser(prog="abgs", description="AB-GS braking simulator (ROS 2).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def config_args(p):
@@ -219,15 +272,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", default="integrated", choices=MODES)
     p.add_argument("--engine", default="inprocess", choices=("inprocess", "graph"))
     p.add_argument("--out", help="output directory (default runs/<scenario>-<mode>-<engine>-<time>)")
+    p.add_argument("--namespace", help="graph engine: ROS namespace of the nodes (default: a fresh "
+                   "/abgs_<hex> per run, so runs on one domain never mix; '/' for none)")
     config_args(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("compare", help="scenarios x modes: markdown table, JSON and charts")
-    p.add_argument("--scenarios", help="comma-separated (default: every braking scenario)")
-    p.add_argument("--modes", help="comma-separated (default: none,abs,steer,integrated)")
+    p.add_argument("--scenarios", type=name_list,
+                   help="comma-separated (default: every braking scenario)")
+    p.add_argument("--modes", type=name_list,
+                   help="comma-separated (default: none,abs,steer,integrated)")
     p.add_argument("--engine", default="inprocess", choices=("inprocess", "graph"))
     p.add_argument("--out")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel in-process runs")
+    p.add_argument("--jobs", type=number(1, kind=int), default=os.cpu_count() or 1,
+                   help="parallel in-process runs")
     config_args(p)
     p.set_defaults(func=cmd_compare)
 
@@ -255,13 +313,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     forwarded = FORWARDED.get(argv[0]) if argv else None
     args = None if forwarded else parser.parse_args(argv)
+    shutdown.install("abgs")
     try:
         if forwarded:
             return int(_forward(forwarded[0], argv[1:]) or 0)
         return int(args.func(args) or 0)
-    except (ConfigError, UsageError) as exc:
+    except Interrupted as exc:
+        shutdown.ignore_further()
+        print(f"abgs: {exc}", file=sys.stderr)
+        return exc.exit_status
+    except AbgsError as exc:  # BadInput 2, RunFailed 1
         print(f"abgs: error: {exc}", file=sys.stderr)
-        return BAD_INPUT
+        return exc.exit_status
     except KeyboardInterrupt:
         print("abgs: interrupted", file=sys.stderr)
         return INTERRUPTED
@@ -271,6 +334,11 @@ def main(argv: list[str] | None = None) -> int:
     except RuntimeError as exc:
         print(f"abgs: error: {exc}", file=sys.stderr)
         return FAILED
+    except OSError as exc:  # a read or write no command caught: name the path
+        print(f"abgs: error: {io_error(exc)}", file=sys.stderr)
+        return FAILED
+    finally:
+        shutdown.restore()
 
 
 if __name__ == "__main__":

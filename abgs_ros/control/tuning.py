@@ -431,7 +431,9 @@ def _float(x: float) -> str:
 
 # --------------------------------------------------------------------- CLI
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="abgs tune", description=(
+    from ..cliargs import Parser, number
+
+    parser = Parser(prog="abgs tune", description=(
         "Find the ultimate gain and period of the wheel-slip loop on a roller bench (constant "
         "wheel-centre speed) and write Ziegler-Nichols PID gains (paper Table 3)."))
     parser.add_argument("--method", choices=("zn", "relay"), default="zn",
@@ -440,49 +442,54 @@ def build_parser() -> argparse.ArgumentParser:
                         help="gains from K_cr, P_cr: zn = paper Table 3 (default); tyreus-luyben = the robust "
                              "rule config/controllers.yaml uses")
     parser.add_argument("--surface", help="bench surface (default slip.tune_surface)")
-    parser.add_argument("--speed", type=float, help="wheel-centre speed, m/s (default slip.tune_speed_mps)")
-    parser.add_argument("--slip", type=float, help="operating slip (default slip.tune_slip; 0 = the peak)")
-    parser.add_argument("--wheel", type=int, help="0 FL, 1 FR, 2 RL, 3 RR (default slip.tune_wheel)")
+    # the ranges of slip.tune_speed_mps, slip.tune_slip and slip.tune_wheel
+    parser.add_argument("--speed", type=number(0.0, 100.0, exclusive_minimum=True),
+                        help="wheel-centre speed, m/s (default slip.tune_speed_mps)")
+    parser.add_argument("--slip", type=number(0.0, 0.99),
+                        help="operating slip (default slip.tune_slip; 0 = the peak)")
+    parser.add_argument("--wheel", type=number(0, 3, kind=int),
+                        help="0 FL, 1 FR, 2 RL, 3 RR (default slip.tune_wheel)")
     parser.add_argument("--out", help="parameter file to write (default runs/tune-<method>-<surface>.yaml)")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a parameter")
     parser.add_argument("--params-file", action="append", metavar="FILE", help="parameter file over config/")
     return parser
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit status 2, like the rest of abgs
-        raise ConfigError("", message)
-
-
 def main(argv: list[str] | None = None) -> int:
+    from ..errors import BadInput, RunFailed
+    from ..outputs import check_writable_file, write_text_atomic
+
     parser = build_parser()
-    parser.__class__ = _Parser
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["--"]:  # `abgs tune -- --method relay`: the separator is not an argument
         argv = argv[1:]
     try:
         args = parser.parse_args(argv)
+    except SystemExit as exc:  # the parser printed its one line (or --help); keep the status
+        return exc.code if isinstance(exc.code, int) else BAD_INPUT
+    try:
         overrides = dict(parse_override(s) for s in (args.set or []))
         files = [Path(f) for f in args.params_file] if args.params_file else None
         config = load_config(files, overrides)
         point = bench_point(config, args.surface, args.speed, args.slip, args.wheel)
+        default = Path("runs") / f"tune-{args.method}-{point.surface.name}.yaml"
+        out = Path(args.out) if args.out else default
+        check_writable_file(out)  # before the trials: a bad --out must not cost the bench run
         analytic = analytic_ultimate(config, point)
         result = ziegler_nichols(config, point) if args.method == "zn" else relay(config, point)
-    except ConfigError as exc:
+    except (BadInput, RunFailed) as exc:  # Interrupted goes on to abgs's own report
         print(f"abgs: error: {exc}", file=sys.stderr)
-        return BAD_INPUT
+        return exc.exit_status
     except RuntimeError as exc:
         print(f"abgs: error: {exc}", file=sys.stderr)
         return FAILED
     gains = table3(result.k_cr, result.p_cr, args.rule)
-    out = Path(args.out) if args.out else Path("runs") / f"tune-{args.method}-{point.surface.name}.yaml"
     text = parameter_file_text(result, point, gains, analytic, LinearLoop.at(config, point).a, args.rule)
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(text)
-    except OSError as exc:
-        print(f"abgs: error: cannot write {out}: {exc.strerror}", file=sys.stderr)
-        return FAILED
+        write_text_atomic(out, text)
+    except RunFailed as exc:
+        print(f"abgs: error: {exc}", file=sys.stderr)
+        return exc.exit_status
     dev_k = result.k_cr / analytic[0] - 1.0
     dev_p = result.p_cr / analytic[1] - 1.0
     print(f"bench: {point.surface.name}, wheel {point.wheel}, v = {point.speed_mps:g} m/s, slip {point.slip:.4f}, "

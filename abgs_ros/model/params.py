@@ -16,6 +16,8 @@ import hashlib
 import json
 import math
 import os
+import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -24,6 +26,10 @@ import yaml
 
 from ..errors import BadInput
 
+#: a parameter file is a few kB; anything this big is a wrong path, refused before reading
+MAX_PARAMETER_FILE_BYTES = 1 << 20
+#: aliases can make a small file expand into millions of keys; the schema has a few hundred
+MAX_PARAMETERS = 100_000
 CONFIG_FILES = ("vehicle.yaml", "surfaces.yaml", "controllers.yaml", "scenarios.yaml")
 MODES = ("none", "abs", "steer", "integrated")
 
@@ -32,8 +38,31 @@ class ConfigError(BadInput, ValueError):
     """A configuration problem; ``str()`` is one line naming the key and what is allowed."""
 
     def __init__(self, key: str, message: str):
-        self.key = key
-        super().__init__(f"{key}: {message}" if key else message)
+        self.key, self.message = key, message
+        # a key read from a file may hold a newline; the report must stay one line
+        shown = repr(key) if isinstance(key, str) and not key.isprintable() else key
+        super().__init__(f"{shown}: {message}" if key else message)
+
+    def __reduce__(self):  # compare's workers send it back pickled: keep both arguments
+        return (type(self), (self.key, self.message))
+
+
+def _shown(value: Any, limit: int = 60) -> str:
+    """repr() of a refused value, cut so that a pasted blob does not flood the line."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _as_number(text: str) -> int | float | None:
+    """A string Python or YAML 1.2 reads as a number (1e3, 1_500, +3, .5, nan, -.inf), or None."""
+    text = text.strip()
+    for parse in (int, float):
+        try:
+            return parse(text)
+        except ValueError:
+            pass
+    return {".inf": math.inf, "+.inf": math.inf, "-.inf": -math.inf,
+            ".nan": math.nan}.get(text.lower())
 
 
 @dataclass(frozen=True)
@@ -61,8 +90,8 @@ class ParamSpec:
 
     def check(self, value: Any) -> Any:
         """Return ``value`` converted to the spec's type, or raise ConfigError."""
-        bad = ConfigError(self.key, f"got {value!r}; allowed: {self.allowed()}"
-                          + (f" ({self.unit})" if self.unit else ""))
+        unit = f" ({self.unit})" if self.unit else ""
+        bad = ConfigError(self.key, f"got {_shown(value)}; allowed: {self.allowed()}{unit}")
         if self.kind == "bool":
             if isinstance(value, bool):
                 return value
@@ -73,19 +102,37 @@ class ParamSpec:
             if self.choices is not None and value not in self.choices:
                 raise bad
             return value
+        # --set and quoted YAML: '1e3' is as much a number as 1e3
+        if isinstance(value, str) and (parsed := _as_number(value)) is not None:
+            value = parsed
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad
-        if self.kind == "int" and not float(value).is_integer():
-            raise bad
-        number = int(value) if self.kind == "int" else float(value)
-        if not math.isfinite(number):
-            raise bad
+        if isinstance(value, int) and self.kind == "int":
+            number = value  # exact: float() of a 400-digit integer would overflow
+        else:
+            number = _finite_float(value) if isinstance(value, int) else value
+            if number is None:  # an integer beyond any float is out of every range
+                raise bad
+            if not math.isfinite(number):
+                raise ConfigError(self.key, f"got {_shown(value)}, not a finite number; "
+                                            f"allowed: {self.allowed()}{unit}")
+            if self.kind == "int":
+                if not number.is_integer():
+                    raise bad
+                number = int(number)
         if self.minimum is not None:
             if number < self.minimum or (self.exclusive_minimum and number == self.minimum):
                 raise bad
         if self.maximum is not None and number > self.maximum:
             raise bad
         return number
+
+
+def _finite_float(value: int) -> float | None:
+    try:
+        return float(value)
+    except OverflowError:
+        return None
 
 
 def _f(key, unit, desc, lo=None, hi=None, positive=False):
@@ -463,21 +510,66 @@ def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
             flat.update(flatten(value, dotted + "."))
         else:
             flat[dotted] = value
+        if len(flat) > MAX_PARAMETERS:  # stop alias expansion before it eats the memory
+            raise ConfigError("", f"more than {MAX_PARAMETERS} parameters")
     return flat
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, plus the floats of YAML 1.2 (and of rcl's parameter parser)
+    that YAML 1.1 reads as strings: 1e3, 1E3, 1.0e3."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?$"),
+    list("-+0123456789."))
+
+
+def _yaml_load(text: str) -> Any:
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+
+
+def _one_line(text: Any) -> str:
+    return " ".join(str(text).split())
+
+
+def _read_text(path: Path) -> str:
+    """The file's text; a directory, a huge file or non-UTF-8 bytes is a ConfigError."""
+    limit = MAX_PARAMETER_FILE_BYTES
+    try:
+        info = path.stat()
+        if stat.S_ISDIR(info.st_mode):
+            raise ConfigError(str(path), "is a directory, not a parameter file")
+        if info.st_size > limit:
+            raise ConfigError(str(path), f"{info.st_size} bytes; a parameter file may have at "
+                                         f"most {limit} bytes (1 MiB)")
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)  # a pipe or device has no size to check
+    except OSError as exc:
+        raise ConfigError(str(path), f"cannot read parameter file ({exc.strerror})") from None
+    if len(data) > limit:
+        raise ConfigError(str(path), f"a parameter file may have at most {limit} bytes (1 MiB)")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(str(path), f"not UTF-8 text (byte {exc.start}: "
+                                     f"{data[exc.start:exc.start + 1]!r})") from None
 
 
 def read_parameter_file(path: Path) -> dict[str, Any]:
     """Read a ROS 2 parameter file; merge every node section's ``ros__parameters``."""
+    path = Path(path)
+    text = _read_text(path)
     try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise ConfigError(str(path), f"cannot read parameter file ({exc.strerror})") from None
-    try:
-        document = yaml.safe_load(text)
+        document = _yaml_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(str(path), f"malformed YAML{where}: {getattr(exc, 'problem', exc)}") from None
+        problem = getattr(exc, "problem", None) or getattr(exc, "reason", None) or exc
+        raise ConfigError(str(path), f"malformed YAML{where}: {_one_line(problem)}") from None
+    except RecursionError:
+        raise ConfigError(str(path), "malformed YAML: nested too deeply") from None
     if document is None:
         return {}
     if not isinstance(document, Mapping):
@@ -489,7 +581,12 @@ def read_parameter_file(path: Path) -> dict[str, Any]:
         params = section["ros__parameters"]
         if not isinstance(params, Mapping):
             raise ConfigError(f"{path}:{node}.ros__parameters", "expected a mapping")
-        flat.update(flatten(params))
+        try:
+            flat.update(flatten(params))
+        except RecursionError:  # aliases can nest a mapping in itself
+            raise ConfigError(str(path), "parameters nested too deeply") from None
+        except ConfigError as exc:
+            raise ConfigError(str(path), exc.message) from None
     return flat
 
 
@@ -499,9 +596,11 @@ def parse_override(text: str) -> tuple[str, Any]:
         raise ConfigError(text, "--set takes key=value, e.g. vehicle.mass_kg=1600")
     key, raw = text.split("=", 1)
     key = key.strip()
+    if not key:
+        raise ConfigError(text, "--set takes key=value with a key, e.g. vehicle.mass_kg=1600")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
-    except yaml.YAMLError:
+        value = _yaml_load(raw) if raw.strip() else ""
+    except (yaml.YAMLError, RecursionError):
         value = raw
     return key, value
 
@@ -594,6 +693,12 @@ def load_config(files: Iterable[Path] | None = None, overrides: Mapping[str, Any
         raise ConfigError("vehicle.mass_kg", "must exceed the two unsprung masses together")
     if config.sim.max_substep_s > config.sim.control_period_s:
         raise ConfigError("sim.max_substep_s", "must not exceed sim.control_period_s")
+    for sc in config.scenarios.values():
+        # braking that starts when the run is over has nothing to measure
+        if sc.brakes and sc.brake_onset_s >= sc.duration_s:
+            raise ConfigError(f"scenarios.{sc.name}.brake_onset_s",
+                              f"{sc.brake_onset_s:g} s; allowed: before the scenario's "
+                              f"duration_s ({sc.duration_s:g} s)")
     return config
 
 

@@ -9,7 +9,6 @@ are noise.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
 import sys
@@ -56,14 +55,23 @@ def measure(scenario: str = "straight_dry", mode: str = "integrated", samples: i
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="abgs bench", description=__doc__.split("\n\n")[0])
+    from ..cliargs import Parser, number
+    from ..model.params import MODES, ConfigError
+
+    parser = Parser(prog="abgs bench", description=__doc__.split("\n\n")[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object only")
     parser.add_argument("--scenario", default="straight_dry")
-    parser.add_argument("--mode", default="integrated")
-    parser.add_argument("--samples", type=int, default=2000, help="ping-pong round trips")
+    parser.add_argument("--mode", default="integrated", choices=MODES)
+    parser.add_argument("--samples", type=number(1, 10_000_000, kind=int), default=2000,
+                        help="ping-pong round trips")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE")
     args = parser.parse_args(argv)
     overrides = dict(parse_override(p) for p in (args.set or []))
+    # a bad name or value must be refused before minutes of ping-pong, not after
+    known = load_config(overrides=overrides).scenarios
+    if args.scenario not in known:
+        raise ConfigError("--scenario", f"unknown scenario {args.scenario!r}; allowed: "
+                          + ", ".join(sorted(known)))
     say = (lambda *_: None) if args.json else (lambda text: print(text, file=sys.stderr))
     figures = measure(args.scenario, args.mode, args.samples, overrides, say)
     if args.json:

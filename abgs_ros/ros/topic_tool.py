@@ -54,7 +54,9 @@ class _Failure(Exception):
 
 
 def build_parser(prog: str = 'abgs topic') -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    from ..cliargs import Parser, number
+
+    parser = Parser(
         prog=prog, description='List and echo ROS 2 topics (ros2cli subset, no daemon).')
     sub = parser.add_subparsers(dest='verb', metavar='{list,echo}')
     sub.required = True
@@ -64,7 +66,8 @@ def build_parser(prog: str = 'abgs topic') -> argparse.ArgumentParser:
                         help='also print each topic type')
     p_list.add_argument('-a', '--include-hidden-topics', action='store_true',
                         help='include hidden topics (a name part starting with _)')
-    p_list.add_argument('--spin-time', type=float, default=DEFAULT_SPIN_TIME_S, metavar='S',
+    p_list.add_argument('--spin-time', type=number(0.0, 3600.0), default=DEFAULT_SPIN_TIME_S,
+                        metavar='S',
                         help=f'seconds to discover the graph (default {DEFAULT_SPIN_TIME_S})')
 
     p_echo = sub.add_parser('echo', help='print the messages of one topic')
@@ -72,7 +75,8 @@ def build_parser(prog: str = 'abgs topic') -> argparse.ArgumentParser:
     p_echo.add_argument('--once', action='store_true', help='print one message and exit')
     p_echo.add_argument('--count', type=_positive_int, default=None, metavar='N',
                         help='print N messages and exit')
-    p_echo.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT_S, metavar='S',
+    p_echo.add_argument('--timeout', type=number(0.0, 86400.0), default=DEFAULT_TIMEOUT_S,
+                        metavar='S',
                         help='seconds to wait for the topic to appear, and with --once/--count '
                              f'for the messages after that (default {DEFAULT_TIMEOUT_S:g})')
     p_echo.add_argument('--qos-reliability', choices=('auto', 'reliable', 'best_effort'),
@@ -90,10 +94,9 @@ def build_parser(prog: str = 'abgs topic') -> argparse.ArgumentParser:
 
 
 def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError('must be >= 1')
-    return value
+    from ..cliargs import number
+
+    return number(1, 1_000_000, kind=int)(text)  # rclpy's QoS depth must fit a C int
 
 
 def _split_ros_args(argv: Sequence[str]):

@@ -78,8 +78,9 @@ def compute_metrics(config: Config, scenario_name: str, mode: str, engine: str,
     wheelbase = config.vehicle.wheelbase_m
     speed = np.hypot(a["vx_mps"], a["vy_mps"])
 
-    if sc.brakes:
-        onset = int(np.searchsorted(t, sc.brake_onset_s - 1e-12))
+    # the series may end before the brakes come on (sim.max_duration_s): nothing to measure
+    onset = int(np.searchsorted(t, sc.brake_onset_s - 1e-12)) if sc.brakes else steps
+    if onset < steps:
         stopped = speed[-1] < config.sim.stop_speed_mps
         xy = np.stack([a["x_m"], a["y_m"]], axis=1)
         seg = np.hypot(*np.diff(xy[onset:], axis=0).T)

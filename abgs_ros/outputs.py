@@ -1,0 +1,96 @@
+"""Output files that are either whole or absent.
+
+A run killed by a full disk or a signal must not leave a ``metrics.json`` that looks
+complete beside a truncated series: every output is written to a temporary name in
+its own directory, flushed to the disk, then renamed over the final name (a rename
+within one file system is atomic).
+"""
+from __future__ import annotations
+
+import os
+import stat
+import tempfile
+from pathlib import Path
+from typing import Callable
+
+from .errors import RunFailed, io_error
+
+NAME_MAX = 255  # bytes of one path component on Linux file systems
+
+
+def temporary_name(path: Path) -> Path:
+    """``.NAME.tmp-PID`` beside ``path``: hidden, and never taken for the output itself."""
+    suffix = f".tmp-{os.getpid()}"
+    # a long final name must not fail only because its temporary name is longer
+    room = NAME_MAX - len(suffix) - 1
+    stem = path.name.encode()[:room].decode(errors="ignore")
+    return path.with_name(f".{stem}{suffix}")
+
+
+def _naming(exc: OSError, path: Path) -> OSError:
+    """The same error, naming the file the user asked for instead of its temporary name."""
+    return OSError(exc.errno, exc.strerror or str(exc), str(path))
+
+
+def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
+    """``write(temporary)`` then fsync and rename it to ``path``; an OSError removes the
+    temporary file and becomes a RunFailed naming ``path``."""
+    path = Path(path)
+    temp = temporary_name(path)
+    try:
+        write(temp)
+        fd = os.open(temp, os.O_RDONLY)
+        try:
+            os.fsync(fd)  # the data is on the disk before the name says it is whole
+        finally:
+            os.close(fd)
+        os.replace(temp, path)
+    except BaseException as exc:  # an interrupt leaves no temporary file behind either
+        try:
+            os.unlink(temp)
+        except OSError:
+            pass
+        if isinstance(exc, OSError):
+            raise io_error(_naming(exc, path), "write") from None
+        raise
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` whole or not at all (see the module doc)."""
+    def write(temp: Path) -> None:
+        with open(temp, "w", encoding="utf-8") as fh:
+            fh.write(text)
+
+    write_atomic(path, write)
+
+
+def check_writable_dir(directory: Path) -> None:
+    """Create ``directory`` and prove a file can be made in it, before any work starts;
+    a RunFailed naming it otherwise (a file in the way, a read-only file system, a name
+    too long, no permission)."""
+    directory = Path(directory)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise io_error(_naming(exc, directory), "create") from None
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".abgs-probe-", dir=directory)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise io_error(_naming(exc, directory), "write in") from None
+
+
+def check_writable_file(path: Path) -> None:
+    """As :func:`check_writable_dir` for the file's directory; and ``path`` itself must
+    be a name the file system takes (not too long) and not a directory."""
+    path = Path(path)
+    check_writable_dir(path.parent)
+    try:
+        is_dir = stat.S_ISDIR(os.stat(path).st_mode)
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise io_error(_naming(exc, path), "write") from None
+    if is_dir:
+        raise RunFailed(f"cannot write {path}: Is a directory")
