@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..sim import schedule as sched
+
 # message type names as ROS writes them (pkg/msg/Name)
 CLOCK = "rosgraph_msgs/msg/Clock"
 FLOAT64 = "std_msgs/msg/Float64"
@@ -27,17 +29,17 @@ class Topic:
 
 
 CLOCK_TOPIC = Topic("/clock", CLOCK, "plant")
-WHEEL_SPEEDS = Topic("wheel_speeds", ARRAY, "plant")
-TWIST_TOPIC = Topic("vehicle/twist", TWIST, "plant")
+WHEEL_SPEEDS = Topic(sched.WHEEL_SPEEDS, ARRAY, "plant")
+TWIST_TOPIC = Topic(sched.TWIST, TWIST, "plant")
 POSE_TOPIC = Topic("vehicle/pose", POSE, "plant")
 ACCEL_TOPIC = Topic("vehicle/accel", ACCEL, "plant")
-BRAKE_REQUEST = Topic("driver/brake_request", ARRAY, "plant")
-STEERING_ANGLE = Topic("driver/steering_angle", FLOAT64, "plant")
+BRAKE_REQUEST = Topic(sched.BRAKE_REQUEST, ARRAY, "plant")
+STEERING_ANGLE = Topic(sched.STEERING_ANGLE, FLOAT64, "plant")
 PLANT_DIAGNOSTICS = Topic("diagnostics/plant", ARRAY, "plant")
-WHEEL_SLIP = Topic("wheel_slip", ARRAY, "slip_controller")
-BRAKE_TORQUE = Topic("brake_torque", ARRAY, "slip_controller")
-SLIP_TARGET = Topic("diagnostics/slip_target", ARRAY, "slip_controller")
-STEERING_CORRECTION = Topic("steering_correction", FLOAT64, "steering_controller")
+WHEEL_SLIP = Topic(sched.WHEEL_SLIP, ARRAY, "slip_controller")
+BRAKE_TORQUE = Topic(sched.BRAKE_TORQUE, ARRAY, "slip_controller")
+SLIP_TARGET = Topic(sched.SLIP_TARGET, ARRAY, "slip_controller")
+STEERING_CORRECTION = Topic(sched.STEERING_CORRECTION, FLOAT64, "steering_controller")
 EVENTS = Topic("diagnostics/events", STRING, "plant", per_step=False)
 RUN_STATUS = Topic("diagnostics/run_status", STRING, "plant", per_step=False)
 #: the plant's offer of a run: run id and every parameter (JSON; transient-local)
@@ -48,6 +50,7 @@ STEP_TOPICS = (CLOCK_TOPIC, WHEEL_SPEEDS, TWIST_TOPIC, POSE_TOPIC, ACCEL_TOPIC, 
                STEERING_ANGLE, PLANT_DIAGNOSTICS, WHEEL_SLIP, BRAKE_TORQUE, SLIP_TARGET,
                STEERING_CORRECTION)
 ALL_TOPICS = STEP_TOPICS + (EVENTS, RUN_STATUS, RUN_CONFIG)
+BY_NAME = {t.name: t for t in ALL_TOPICS}
 
 #: diagnostics/plant layout: yaw (exact; a quaternion does not round-trip a float64), F_z x4,
 #: applied brake torque x4, true slip x4, half-car state x8
@@ -55,18 +58,14 @@ PLANT_DIAGNOSTICS_LAYOUT = (("yaw_rad", 1), ("normal_load_n", 4), ("applied_torq
                             ("true_slip", 4), ("suspension", 8))
 PLANT_DIAGNOSTICS_SIZE = sum(n for _, n in PLANT_DIAGNOSTICS_LAYOUT)
 
-#: What each node subscribes to (the plant's inputs are the commands).
-SLIP_CONTROLLER_INPUTS = (WHEEL_SPEEDS, TWIST_TOPIC, BRAKE_REQUEST)
-STEERING_CONTROLLER_INPUTS = (TWIST_TOPIC, STEERING_ANGLE, WHEEL_SLIP, BRAKE_TORQUE)
-PLANT_INPUTS = (BRAKE_TORQUE, STEERING_CORRECTION)
-
-#: Who must be listening before step 0, per topic (the recorder listens to all).
-CONSUMERS = {
-    WHEEL_SPEEDS.name: ("slip_controller",), TWIST_TOPIC.name: ("slip_controller", "steering_controller"),
-    BRAKE_REQUEST.name: ("slip_controller",), STEERING_ANGLE.name: ("steering_controller",),
-    WHEEL_SLIP.name: ("steering_controller",), BRAKE_TORQUE.name: ("plant", "steering_controller"),
-    STEERING_CORRECTION.name: ("plant",),
-}
+#: Who must be listening before step 0, per topic (the recorder listens to all): the
+#: readers the schedule names (sim/schedule.py)
+CONSUMERS = {name: tuple(dict.fromkeys(stage.node for stage in sched.STAGES
+                                       for i in stage.inputs if i.topic == name))
+             for name in dict.fromkeys(o for stage in sched.STAGES for o in stage.outputs)}
+#: Who publishes each of the schedule's topics
+PRODUCERS = {o: stage.node for stage in sched.STAGES for o in stage.outputs}
+assert all(BY_NAME[name].publisher == node for name, node in PRODUCERS.items())
 
 
 #: Writer and reader history of every per-step topic: the recorder takes its messages in

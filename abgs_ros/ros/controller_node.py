@@ -1,23 +1,24 @@
-"""The loop both controller nodes share: wait for one message of step k on each input,
-compute, publish one message on each output, until the plant reports the run finished.
+"""The loop both controller nodes share: one stage of the lockstep schedule
+(sim/schedule.py) over rclpy topics.
 
-Inputs marked delayed (the steering controller's slip-controller inputs) are read one
-step late: at step k the (k-1)-th message, none at step 0 (see sim/engine.py), so
-both controllers compute in parallel.  They are waited for at most
-``input_timeout_s``; after that their producer counts as lost and the last values
-(or defaults) stand in, so one dead controller does not stall the other.
+Per step: wait for one message of step k on each of the stage's current inputs, take
+the delayed inputs' message of step k - 1 (their defaults at step 0), run the stage's
+Stepper, publish one message on each output; until the plant reports the run
+finished.  Delayed inputs are waited for at most ``input_timeout_s``; after that
+their producer counts as lost and its last values stand in, so one dead controller
+does not stall the other.
 """
 from __future__ import annotations
 
 import json
 
 from rclpy.serialization import deserialize_message
-from typing import Callable, Sequence
-
 from ..errors import RunFailed
+from ..sim.schedule import Stepper
 from . import contract as c
 from .handshake import Membership, check_inputs
 from .lockstep import Inbox, deliver_all, publishers_matched, subscriptions_matched, wait_until
+from .messages import decode, encode
 
 IDLE_WAIT_S = 0.2
 #: steps between two checks that each input still has exactly one publisher
@@ -25,20 +26,20 @@ CROWD_CHECK_STEPS = 1024
 
 
 class ControllerLoop:
-    def __init__(self, node, membership: Membership, inputs: Sequence[c.Topic],
-                 outputs: Sequence[c.Topic],
-                 compute: Callable[[dict], dict], delayed: Sequence[str] = (),
-                 input_timeout_s: float = 0.5, startup_timeout_s: float = 60.0,
-                 after_publish: Callable[[], None] | None = None):
+    def __init__(self, node, membership: Membership, stepper: Stepper,
+                 input_timeout_s: float = 0.5, startup_timeout_s: float = 60.0):
         self.node = node
         self.membership = membership
-        self.inbox = Inbox(node, inputs, raw=True, status=(c.RUN_STATUS,))
+        self.stepper = stepper
+        stage = stepper.stage
+        self.inbox = Inbox(node, [c.BY_NAME[i.topic] for i in stage.inputs], raw=True,
+                           status=(c.RUN_STATUS,))
         qos = c.lockstep_qos()
-        self.pubs = {t.name: node.create_publisher(c.message_class(t.type_name), t.name, qos) for t in outputs}
-        self.required = [t.name for t in inputs if t.name not in delayed]
-        self.delayed = list(delayed)
-        self.compute = compute
-        self.after_publish = after_publish  # work that can wait until the command is out
+        self.pubs = {name: node.create_publisher(c.message_class(c.BY_NAME[name].type_name), name, qos)
+                     for name in stage.outputs}
+        self.required = list(stage.current)
+        self.delayed = list(stage.delayed)
+        self.before_start = {i.topic: i.before_start for i in stage.inputs}
         self.input_timeout_s = input_timeout_s
         self.startup_timeout_s = startup_timeout_s
         self.lost: set[str] = set()
@@ -109,14 +110,14 @@ class ControllerLoop:
                         self.lost.add(name)
                         self.node.get_logger().warning(
                             f"no {name} within {self.input_timeout_s:g} s: carrying on without it")
-                got.update(extra)
+            values = {name: decode(name, data) for name, data in got.items()}
             for name in self.delayed:
-                if name not in got and name in self.last:
-                    got[name] = self.last[name]
-            for name, msg in self.compute(got).items():
-                self.pubs[name].publish(msg)
+                values[name] = decode(name, self.last[name]) if name in self.last \
+                    else self.before_start[name]
+            for name, value in self.stepper.step(values).items():
+                self.pubs[name].publish(encode(name, value))
             self.steps += 1
             if self.steps % CROWD_CHECK_STEPS == 0:
                 check_inputs(self.inbox, self.required, self.node)
-            if self.after_publish is not None:
-                self.after_publish()
+            if self.stepper.after_publish is not None:
+                self.stepper.after_publish()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from ..sim import schedule as sched
 from ..sim.plant import Sensors
 from . import cdr
 from .contract import PLANT_DIAGNOSTICS_SIZE
@@ -53,3 +54,19 @@ def wheel_values(data: bytes, expected: int = 4) -> list[float]:
 array = cdr.encode_array
 scalar = cdr.encode_float64
 scalar_value = cdr.decode_float64
+
+#: the schedule's values on the wire: topic -> (bytes -> value, value -> bytes)
+CODECS = {
+    sched.WHEEL_SPEEDS: (wheel_values, array), sched.BRAKE_REQUEST: (wheel_values, array),
+    sched.TWIST: (twist_tuple, None), sched.STEERING_ANGLE: (scalar_value, scalar),
+    sched.BRAKE_TORQUE: (wheel_values, array), sched.WHEEL_SLIP: (wheel_values, array),
+    sched.SLIP_TARGET: (wheel_values, array), sched.STEERING_CORRECTION: (scalar_value, scalar),
+}
+
+
+def decode(topic: str, data: bytes):
+    return CODECS[topic][0](data)
+
+
+def encode(topic: str, value) -> bytes:
+    return CODECS[topic][1](value)

@@ -18,15 +18,17 @@ from ..sim.plant import PlantSession
 from . import contract as c
 from .handshake import RunOffer, check_alone, check_inputs
 from .lockstep import Inbox, deliver_all, publishers_matched, subscriptions_matched, wait_until
-from .messages import NS, controller_messages, recorder_messages, scalar_value, wheel_values
+from ..sim.schedule import ACT, SENSE
+from .messages import NS, controller_messages, decode, recorder_messages
 from .node_main import run_node
 from .node_params import declare_config
 
 # Publishing order: what the controllers wait for first, so they start computing while
 # the plant is still publishing what only the recorder reads.
-PLANT_TOPICS = (c.WHEEL_SPEEDS, c.TWIST_TOPIC, c.BRAKE_REQUEST, c.STEERING_ANGLE, c.CLOCK_TOPIC,
-                c.POSE_TOPIC, c.ACCEL_TOPIC, c.PLANT_DIAGNOSTICS)
-CONTROLLERS = {c.BRAKE_TORQUE.name: "slip_controller", c.STEERING_CORRECTION.name: "steering_controller"}
+PLANT_TOPICS = tuple(c.BY_NAME[name] for name in SENSE.outputs) + (
+    c.CLOCK_TOPIC, c.POSE_TOPIC, c.ACCEL_TOPIC, c.PLANT_DIAGNOSTICS)
+#: the act stage's inputs and the node each comes from
+CONTROLLERS = {i.topic: c.PRODUCERS[i.topic] for i in ACT.inputs}
 #: steps between two checks that each input still has exactly one publisher
 CROWD_CHECK_STEPS = 1024
 
@@ -55,7 +57,7 @@ class Plant:
         self.pubs = {t.name: node.create_publisher(c.message_class(t.type_name), t.name, qos) for t in PLANT_TOPICS}
         self.events_pub = node.create_publisher(c.message_class(c.STRING), c.EVENTS.name, c.status_qos())
         self.status_pub = node.create_publisher(c.message_class(c.STRING), c.RUN_STATUS.name, c.status_qos())
-        self.inbox = Inbox(node, c.PLANT_INPUTS, raw=True)
+        self.inbox = Inbox(node, [c.BY_NAME[name] for name in CONTROLLERS], raw=True)
         self.offer = RunOffer(node, self.config, self.scenario, self.mode)
         self.run_id = self.offer.run_id
         self.lost: set[str] = set()     # controllers replaced by their fallback
@@ -115,10 +117,11 @@ class Plant:
         torque = self.session.fallback_brake()
         if c.BRAKE_TORQUE.name in got:
             try:
-                torque = wheel_values(got[c.BRAKE_TORQUE.name])
+                torque = decode(c.BRAKE_TORQUE.name, got[c.BRAKE_TORQUE.name])
             except ValueError as exc:
                 self.event(kind="rejected_command", topic=c.BRAKE_TORQUE.name, reason=str(exc))
-        correction = scalar_value(got[c.STEERING_CORRECTION.name]) if c.STEERING_CORRECTION.name in got else 0.0
+        correction = decode(c.STEERING_CORRECTION.name, got[c.STEERING_CORRECTION.name]) \
+            if c.STEERING_CORRECTION.name in got else 0.0
         return torque, correction
 
     def run(self) -> int:

@@ -1,11 +1,9 @@
 """The in-process engine: plant and controllers stepped in lockstep in one process.
 
-Per control step k, exactly as the node graph does it (DESIGN.md section 3): the plant's
-sensors at t_k go to both controllers, and both commands back to the plant, which
-integrates to t_(k+1).  The steering controller reads the slip controller's outputs of
-the step before (k - 1; zeros at step 0): one control period of delay on its
-feed-forward, which lets the two controllers compute in parallel in the node graph
-(two message hops per step instead of three).
+It runs the schedule of sim/schedule.py (the same stages, in the same order, with the
+same lags as the node graph): per control step k the plant's sensors at t_k go to
+both controllers (the steering controller reading the slip controller's outputs of
+step k - 1), and both commands back to the plant, which integrates to t_(k+1).
 """
 from __future__ import annotations
 
@@ -17,12 +15,9 @@ from ..control.slip import SlipController
 from ..control.steering import SteeringController
 from ..model.params import Config
 from ..model.tyre import Surface
+from . import schedule as sched
 from .plant import PlantSession, Sensors
 from .timeseries import TimeSeries
-
-
-#: what the steering controller reads for the slip controller's outputs before step 0
-NO_WHEEL_VALUES = [0.0, 0.0, 0.0, 0.0]
 
 
 @dataclass
@@ -54,19 +49,23 @@ def run_inprocess(config: Config, scenario_name: str, mode: str,
     """Simulate one scenario in one mode; returns the recorded time series."""
     plant = PlantSession(config, scenario_name)
     ctl = make_controllers(config, scenario_name, mode, plant.driver.understeer_gradient)
+    steppers = sched.controller_steppers(ctl)
+    stages = [steppers[stage.node] for stage in sched.CONTROLLER_STAGES]
+    values = sched.StepValues()
     series = TimeSeries()
     start = time.perf_counter()
     next_report = 0.0
-    previous_slip, previous_torque = NO_WHEEL_VALUES, NO_WHEEL_VALUES
     while True:
         sensors: Sensors = plant.sensors()
-        slip, torque = ctl.slip.step(sensors.wheel_speeds, sensors.twist, sensors.brake_request)
-        correction = ctl.steering.step(sensors.twist, sensors.steering_angle, previous_slip, previous_torque)
-        previous_slip, previous_torque = slip, torque
-        series.append(sensors, slip, torque, correction, ctl.slip.targets)
+        values.begin(sched.sensor_values(sensors))
+        for stepper in stages:
+            values.run(stepper)
+        now = values.current
+        series.append(sensors, now[sched.WHEEL_SLIP], now[sched.BRAKE_TORQUE],
+                      now[sched.STEERING_CORRECTION], now[sched.SLIP_TARGET])
         if plant.finished:
             break
-        plant.advance(torque, correction)
+        plant.advance(*(now[i.topic] for i in sched.ACT.inputs))
         if progress is not None and plant.time_s >= next_report:
             progress(plant.time_s, plant.time_limit_s)
             next_report += 0.25
