@@ -36,11 +36,11 @@ setup(
     entry_points={
         'console_scripts': [
             'abgs = abgs_ros.cli:main',
-            'plant = abgs_ros.ros.plant_node:main',
-            'slip_controller = abgs_ros.ros.slip_controller_node:main',
-            'steering_controller = abgs_ros.ros.steering_controller_node:main',
-            'recorder = abgs_ros.ros.recorder_node:main',
-            'replay = abgs_ros.ros.replay_node:main',
+            'plant = abgs_ros.ros.nodes.plant_node:main',
+            'slip_controller = abgs_ros.ros.nodes.slip_controller_node:main',
+            'steering_controller = abgs_ros.ros.nodes.steering_controller_node:main',
+            'recorder = abgs_ros.ros.nodes.recorder_node:main',
+            'replay = abgs_ros.ros.tools.replay_node:main',
         ],
     },
 )

@@ -84,7 +84,7 @@ def run_one(config, scenario: str, mode: str, engine: str, out: Path | None, pro
     # here, once: the graph's nodes and compare's workers then load them from the cache
     ensure_compiled(lambda text: print(text, file=sys.stderr, flush=True))
     if engine == "graph":
-        from .ros.launcher import run_graph
+        from .ros.tools.launcher import run_graph
 
         def say(text: str) -> None:
             print(f"abgs: {text}", file=sys.stderr, flush=True)
@@ -300,11 +300,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: subcommands with parsers of their own: ``abgs NAME ARGS`` is ``MODULE.main(ARGS)``
 FORWARDED = {
-    "replay": ("abgs_ros.ros.replay_node", "republish a bag with /clock"),
+    "replay": ("abgs_ros.ros.tools.replay_node", "republish a bag with /clock"),
     "report": ("abgs_ros.io.report", "metrics and PNG figures of a bag or run directory"),
     "tune": ("abgs_ros.control.tuning", "Ziegler-Nichols / relay tuning of the slip PID"),
-    "topic": ("abgs_ros.ros.topic_tool", "topic list | topic echo TOPIC"),
-    "bench": ("abgs_ros.ros.bench", "performance figures"),
+    "topic": ("abgs_ros.ros.tools.topic_tool", "topic list | topic echo TOPIC"),
+    "bench": ("abgs_ros.ros.tools.bench", "performance figures"),
 }
 
 

@@ -1,7 +1,7 @@
 """ros2 launch abgs_ros abgs.launch.py scenario:=brake_in_turn_dry mode:=integrated out:=/tmp/run
 
 The same four executables and parameter files that `abgs run --engine graph` starts
-(abgs_ros/ros/launcher.py), for machines with ros2 launch.  The run ends when the
+(abgs_ros/ros/tools/launcher.py), for machines with ros2 launch.  The run ends when the
 recorder has written the bag; then everything is shut down.
 """
 import os

@@ -7,7 +7,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
-from abgs_ros.ros import cdr
+from abgs_ros.ros.transport import cdr
 
 VALUES = [1.5, -2.25e-300, math.pi, 1e300]
 

@@ -79,8 +79,8 @@ class WorkStarted(AssertionError):
 @pytest.fixture
 def tripwires(monkeypatch):
     import abgs_ros.control.tuning as tuning
-    import abgs_ros.ros.bench as bench
-    import abgs_ros.ros.topic_tool as topic_tool
+    import abgs_ros.ros.tools.bench as bench
+    import abgs_ros.ros.tools.topic_tool as topic_tool
     import abgs_ros.sim.engine as engine
 
     def trip(*_args, **_kwargs):

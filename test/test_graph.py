@@ -16,8 +16,8 @@ import yaml
 from abgs_ros.io.bag import BagReader
 from abgs_ros.io.bag_series import series_from_bag
 from abgs_ros.model.params import load_config
-from abgs_ros.ros.contract import STEP_TOPICS
-from abgs_ros.ros.launcher import run_graph
+from abgs_ros.ros.transport.contract import STEP_TOPICS
+from abgs_ros.ros.tools.launcher import run_graph
 from abgs_ros.sim.engine import run_inprocess
 from abgs_ros.sim.metrics import compute_metrics
 
@@ -125,7 +125,7 @@ def test_killed_slip_controller_falls_back(config, tmp_path):
 
     def kill_when_braking(procs):
         def watch():
-            from abgs_ros.ros.env import ensure_localhost_discovery
+            from abgs_ros.ros.transport.env import ensure_localhost_discovery
 
             ensure_localhost_discovery()  # the graph's discovery range
             context = rclpy.Context()

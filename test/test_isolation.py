@@ -16,9 +16,9 @@ from abgs_ros.sim.metrics import compute_metrics
 
 NOT_PHYSICS = {"engine", "wall_time_s", "real_time_factor", "messages", "fallbacks", "events",
                "missing_messages", "logs", "median_step_us", "run_id", "namespace"}
-MODULES = {"plant": "abgs_ros.ros.plant_node", "slip_controller": "abgs_ros.ros.slip_controller_node",
-           "steering_controller": "abgs_ros.ros.steering_controller_node",
-           "recorder": "abgs_ros.ros.recorder_node"}
+MODULES = {"plant": "abgs_ros.ros.nodes.plant_node", "slip_controller": "abgs_ros.ros.nodes.slip_controller_node",
+           "steering_controller": "abgs_ros.ros.nodes.steering_controller_node",
+           "recorder": "abgs_ros.ros.nodes.recorder_node"}
 
 
 def physics(metrics: dict) -> dict:

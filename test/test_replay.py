@@ -10,7 +10,7 @@ import pytest
 
 from abgs_ros.io.bag import BagReader
 from abgs_ros.model.params import load_config
-from abgs_ros.ros.launcher import run_graph
+from abgs_ros.ros.tools.launcher import run_graph
 
 DOMAIN = 200 + os.getpid() % 15  # 200..214, the listener +15: 215..229 (conftest: 1..100, graph: 100..199)
 
@@ -24,7 +24,7 @@ def bag(tmp_path_factory):
 
 def replay_process(args, domain):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    return subprocess.Popen([sys.executable, "-m", "abgs_ros.ros.replay_node", *args], env=env,
+    return subprocess.Popen([sys.executable, "-m", "abgs_ros.ros.tools.replay_node", *args], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 
@@ -35,10 +35,10 @@ class Listener:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
-        from abgs_ros.ros.contract import message_class
-        from abgs_ros.ros.replay_node import qos_from_profile
+        from abgs_ros.ros.transport.contract import message_class
+        from abgs_ros.ros.tools.replay_node import qos_from_profile
 
-        from abgs_ros.ros.env import ensure_localhost_discovery
+        from abgs_ros.ros.transport.env import ensure_localhost_discovery
 
         ensure_localhost_discovery()  # the same discovery range as the replay process
         self.context = rclpy.Context()

@@ -1,7 +1,7 @@
 """The lockstep schedule is the one both engines run: check its promises as data."""
 from abgs_ros.model.params import load_config
-from abgs_ros.ros import contract as c
-from abgs_ros.ros.messages import CODECS, controller_messages
+from abgs_ros.ros.transport import contract as c
+from abgs_ros.ros.transport.messages import CODECS, controller_messages
 from abgs_ros.sim import schedule as sched
 from abgs_ros.sim.plant import PlantSession
 

@@ -135,8 +135,8 @@ def test_compare_stops_its_workers(spawn, tmp_path):
 def clock_bag(path: Path, seconds: int) -> Path:
     """A bag of /clock alone, 1 kHz for ``seconds`` of simulated time (no ROS needed)."""
     from abgs_ros.io.bag import BagWriter, qos_profiles_yaml
-    from abgs_ros.ros import cdr
-    from abgs_ros.ros.contract import CLOCK
+    from abgs_ros.ros.transport import cdr
+    from abgs_ros.ros.transport.contract import CLOCK
 
     writer = BagWriter(path)
     writer.add_topic("/clock", CLOCK, qos_profiles_yaml(10))

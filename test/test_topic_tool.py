@@ -1,7 +1,7 @@
 """``abgs topic list|echo`` against a publisher process, and the message text.
 
 The publisher is a tiny script run with this interpreter; ``topic_tool`` runs
-as ``python -m abgs_ros.ros.topic_tool`` (what ``abgs topic`` forwards to).
+as ``python -m abgs_ros.ros.tools.topic_tool`` (what ``abgs topic`` forwards to).
 Every process is started through the ``spawn`` fixture, which kills its
 process group at teardown, also when an assertion fails.
 """
@@ -15,8 +15,8 @@ from conftest import python_cmd
 
 rclpy = pytest.importorskip('rclpy')
 
-from abgs_ros.ros import env as ros_env  # noqa: E402
-from abgs_ros.ros import msgfmt  # noqa: E402
+from abgs_ros.ros.transport import env as ros_env  # noqa: E402
+from abgs_ros.ros.tools import msgfmt  # noqa: E402
 
 WHEELS = '/abgs_test/wheel_speeds'
 FAST = '/abgs_test/best_effort'
@@ -65,7 +65,7 @@ RUN_TIMEOUT_S = 40
 
 
 def topic_cmd(*args):
-    return python_cmd('-m', 'abgs_ros.ros.topic_tool', *args)
+    return python_cmd('-m', 'abgs_ros.ros.tools.topic_tool', *args)
 
 
 def finish(proc, timeout=RUN_TIMEOUT_S):
@@ -220,7 +220,7 @@ def test_get_message_class():
 def test_choose_qos_follows_publishers():
     from types import SimpleNamespace as NS
     from rclpy.qos import DurabilityPolicy as D, ReliabilityPolicy as R
-    from abgs_ros.ros.topic_tool import choose_qos
+    from abgs_ros.ros.tools.topic_tool import choose_qos
 
     def pub(rel, dur=D.VOLATILE):
         return NS(qos_profile=NS(reliability=rel, durability=dur))

@@ -1,6 +1,5 @@
-"""The lockstep's plumbing (DESIGN.md section 3): take messages in arrival order per topic,
-one per step, waiting in one rcl wait set; and the start-up handshake.
-
+"""The lockstep's plumbing: take messages in arrival order per topic, one per step,
+waiting in one rcl wait set (the rclpy internals behind rclpy_adapter.py).
 No executor and no callbacks: the nodes take messages straight from their
 subscriptions (``take_message``) after waiting on all of them at once.  That is the
 cheapest way rclpy offers to wait for "the next message on each of these inputs",
@@ -12,9 +11,9 @@ import time
 from collections import deque
 from typing import Iterable
 
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-
-from ..errors import RunFailed
+from ...errors import RunFailed
+from . import rclpy_adapter
+from .rclpy_adapter import take
 from .contract import STRING, Topic, lockstep_qos, message_class, status_qos
 
 READY_TOPIC = Topic("diagnostics/ready", STRING, "every node", per_step=False)
@@ -39,7 +38,7 @@ class Inbox:
             self.subscriptions[topic.name] = node.create_subscription(cls, topic.name, _noop, qos, raw=raw)
             self.queues[topic.name] = deque()
         self._handles = [(name, sub.handle, self.types[name]) for name, sub in self.subscriptions.items()]
-        self._wait_set = _rclpy.WaitSet(len(self._handles), 0, 0, 0, 0, 0, node.context.handle)
+        self._wait_set = rclpy_adapter.WaitSet(self.subscriptions.values(), node.context)
 
     def poll(self) -> int:
         """Move every message already received into the queues; returns how many."""
@@ -47,21 +46,17 @@ class Inbox:
         for name, handle, cls in self._handles:
             queue = self.queues[name]
             while True:
-                taken = handle.take_message(cls, self.raw)
+                taken = take(handle, cls, self.raw)
                 if taken is None:
                     break
-                queue.append(taken[0])
+                queue.append(taken)
                 n += 1
         return n
 
     def wait(self, timeout_s: float, names: Iterable[str] | None = None) -> None:
         """Block until one of ``names`` (default: any) has data or ``timeout_s`` passes."""
-        ws = self._wait_set
-        ws.clear_entities()
-        for name, handle, _ in self._handles:
-            if names is None or name in names:
-                ws.add_subscription(handle)
-        ws.wait(int(timeout_s * 1e9))
+        self._wait_set.wait([handle for name, handle, _ in self._handles
+                             if names is None or name in names], timeout_s)
 
     def take_step(self, names: Iterable[str], timeout_s: float) -> dict:
         """One message from each of ``names``; those missing after ``timeout_s`` are absent.

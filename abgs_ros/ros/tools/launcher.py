@@ -31,17 +31,17 @@ from pathlib import Path
 
 import yaml
 
-from .. import shutdown
-from ..errors import BadInput, Interrupted, RunFailed
-from ..exit_status import BAD_INPUT
-from ..model.params import Config, parameter_file
-from .env import node_environment
+from ... import shutdown
+from ...errors import BadInput, Interrupted, RunFailed
+from ...exit_status import BAD_INPUT
+from ...model.params import Config, parameter_file
+from ..transport.env import node_environment
 
 NODES = ("recorder", "slip_controller", "steering_controller", "plant")
 CONTROLLER_NODES = ("slip_controller", "steering_controller")
-MODULES = {"plant": "abgs_ros.ros.plant_node", "slip_controller": "abgs_ros.ros.slip_controller_node",
-           "steering_controller": "abgs_ros.ros.steering_controller_node",
-           "recorder": "abgs_ros.ros.recorder_node"}
+MODULES = {"plant": "abgs_ros.ros.nodes.plant_node", "slip_controller": "abgs_ros.ros.nodes.slip_controller_node",
+           "steering_controller": "abgs_ros.ros.nodes.steering_controller_node",
+           "recorder": "abgs_ros.ros.nodes.recorder_node"}
 #: escalation when stopping the nodes: (signal, seconds to wait for all of them)
 STOP_STEPS = (("SIGINT", 4.0), ("SIGTERM", 2.0), ("SIGKILL", 2.0))
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from ..sim import schedule as sched
-from ..sim.plant import Sensors
+from ...sim import schedule as sched
+from ...sim.plant import Sensors
 from . import cdr
 from .contract import PLANT_DIAGNOSTICS_SIZE
 

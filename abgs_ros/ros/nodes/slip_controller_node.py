@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import sys
 
-from ..sim.engine import make_controllers
-from ..sim.scenario import Driver
-from ..sim.schedule import SLIP, slip_stepper
+from ...sim.engine import make_controllers
+from ...sim.scenario import Driver
+from ...sim.schedule import SLIP, slip_stepper
 from .controller_node import ControllerLoop
-from .handshake import check_alone, join_run
+from ..transport.handshake import check_alone, join_run
 from .node_main import run_node
 from .node_params import declare_config
 

@@ -1,7 +1,7 @@
 """Raw rclpy round trip between two processes (ping-pong).
 
 :func:`measure_ping_pong` starts an echo node in a second process (this
-interpreter, ``python -m abgs_ros.ros.bench_pingpong --echo``), sends a
+interpreter, ``python -m abgs_ros.ros.tools.bench_pingpong --echo``), sends a
 ``std_msgs/Float64MultiArray`` (four wheels, one labelled dimension, as the
 lockstep topics carry) on reliable QoS, waits for the echo, and repeats; it
 returns the median and 90th percentile round trip in microseconds.
@@ -25,7 +25,7 @@ Both processes use the same *strategy* for waiting on the next message:
 ``raw=True`` makes both sides take and (the echo) republish the serialized
 bytes instead of Python message objects.
 
-``python -m abgs_ros.ros.bench_pingpong [--samples N] [--strategy S,S,...|all]``
+``python -m abgs_ros.ros.tools.bench_pingpong [--samples N] [--strategy S,S,...|all]``
 prints a table of all of them.
 """
 
@@ -76,7 +76,8 @@ class _Waiter:
     def __init__(self, strategy: str, node, msg_type, topic: str, raw: bool):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+        from ..transport import rclpy_adapter
 
         if strategy not in STRATEGIES:
             raise ValueError(f'unknown strategy {strategy!r}; one of {", ".join(STRATEGIES)}')
@@ -96,7 +97,7 @@ class _Waiter:
             self._executor.add_node(node)
         self._ws = None
         if strategy in ('waitset', 'hybrid'):
-            self._ws = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, context.handle)
+            self._ws = rclpy_adapter.WaitSet([self.sub], context)
         self._handle = self.sub.handle
         self._type = msg_type
         self._raw = raw
@@ -106,6 +107,8 @@ class _Waiter:
 
     def next(self, deadline: float):
         """The next message (object or bytes); TimeoutError after ``deadline``."""
+        from ..transport import rclpy_adapter
+
         s = self.strategy
         if s in ('single', 'events'):
             ex = self._executor
@@ -129,39 +132,36 @@ class _Waiter:
                     raise TimeoutError('no reply')
         elif s == 'waitset':
             ws, handle, typ, raw = self._ws, self._handle, self._type, self._raw
-            timeout_ns = int(_SPIN_TIMEOUT_S * 1e9)
+            take, handles = rclpy_adapter.take, [handle]
             while True:
-                taken = handle.take_message(typ, raw)
+                taken = take(handle, typ, raw)
                 if taken is not None:
-                    return taken[0]
-                ws.clear_entities()
-                ws.add_subscription(handle)
-                ws.wait(timeout_ns)
+                    return taken
+                ws.wait(handles, _SPIN_TIMEOUT_S)
                 if time.monotonic() > deadline:
                     raise TimeoutError('no reply')
         elif s == 'hybrid':
             ws, handle, typ, raw = self._ws, self._handle, self._type, self._raw
-            timeout_ns = int(_SPIN_TIMEOUT_S * 1e9)
+            take, handles = rclpy_adapter.take, [handle]
             perf = time.perf_counter_ns
             spin_until = perf() + HYBRID_SPIN_US * 1000
             while True:
-                taken = handle.take_message(typ, raw)
+                taken = take(handle, typ, raw)
                 if taken is not None:
-                    return taken[0]
+                    return taken
                 if perf() < spin_until:
                     continue
-                ws.clear_entities()
-                ws.add_subscription(handle)
-                ws.wait(timeout_ns)
+                ws.wait(handles, _SPIN_TIMEOUT_S)
                 if time.monotonic() > deadline:
                     raise TimeoutError('no reply')
         else:  # poll
             handle, typ, raw = self._handle, self._type, self._raw
+            take = rclpy_adapter.take
             n = 0
             while True:
-                taken = handle.take_message(typ, raw)
+                taken = take(handle, typ, raw)
                 if taken is not None:
-                    return taken[0]
+                    return taken
                 n += 1
                 if not n & 0xfff and time.monotonic() > deadline:
                     raise TimeoutError('no reply')
@@ -179,7 +179,7 @@ class _Waiter:
 def _init_context(domain_id: Optional[int] = None):
     import rclpy
     from rclpy.context import Context
-    from .env import ensure_localhost_discovery
+    from ..transport.env import ensure_localhost_discovery
     ensure_localhost_discovery()
     context = Context()
     kwargs = {} if domain_id is None else {'domain_id': int(domain_id)}
@@ -237,7 +237,7 @@ def measure_ping_pong(samples: int = 2000, executor: str = 'events', *,
         raise ValueError('samples must be >= 1')
 
     from std_msgs.msg import Float64MultiArray
-    from .env import node_command, node_environment
+    from ..transport.env import node_command, node_environment
 
     if pin is not None and pin not in PIN_MODES:
         raise ValueError(f'pin must be None or one of {PIN_MODES}, got {pin!r}')
@@ -250,7 +250,7 @@ def measure_ping_pong(samples: int = 2000, executor: str = 'events', *,
 
     tag = f'{os.getpid()}_{time.monotonic_ns() % 1_000_000}'
     ping, pong = f'/abgs_bench/ping_{tag}', f'/abgs_bench/pong_{tag}'
-    cmd = node_command('abgs_ros.ros.bench_pingpong',
+    cmd = node_command('abgs_ros.ros.tools.bench_pingpong',
                        ['--echo', '--strategy', strategy, '--ping', ping, '--pong', pong]
                        + (['--raw'] if raw else [])
                        + (['--cpus', ','.join(map(str, sorted(echo_cpus)))] if echo_cpus else []))
@@ -412,7 +412,7 @@ def _table(results) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='python -m abgs_ros.ros.bench_pingpong',
+    parser = argparse.ArgumentParser(prog='python -m abgs_ros.ros.tools.bench_pingpong',
                                      description='rclpy round trip between two processes')
     parser.add_argument('--samples', type=int, default=2000)
     parser.add_argument('--warmup', type=int, default=200)

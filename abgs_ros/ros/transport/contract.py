@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..sim import schedule as sched
+from ...sim import schedule as sched
 
 # message type names as ROS writes them (pkg/msg/Name)
 CLOCK = "rosgraph_msgs/msg/Clock"

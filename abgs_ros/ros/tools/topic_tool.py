@@ -9,7 +9,7 @@ two cover what is needed to look at a running graph::
                           [--full-length | --truncate-length N]
 
 ``main(argv)`` takes the words after ``abgs topic`` (``['echo', '/clock',
-'--once']``) and returns the exit status; ``python -m abgs_ros.ros.topic_tool``
+'--once']``) and returns the exit status; ``python -m abgs_ros.ros.tools.topic_tool``
 runs it too. ROS arguments (``--ros-args -r __ns:=/car1``) are passed to
 ``rclpy.init``.
 
@@ -36,7 +36,7 @@ import uuid
 from typing import Optional, Sequence
 
 from . import msgfmt
-from .env import ensure_localhost_discovery
+from ..transport.env import ensure_localhost_discovery
 
 EXIT_OK = 0
 EXIT_ERROR = 1
@@ -54,7 +54,7 @@ class _Failure(Exception):
 
 
 def build_parser(prog: str = 'abgs topic') -> argparse.ArgumentParser:
-    from ..cliargs import Parser, number
+    from ...cliargs import Parser, number
 
     parser = Parser(
         prog=prog, description='List and echo ROS 2 topics (ros2cli subset, no daemon).')
@@ -94,7 +94,7 @@ def build_parser(prog: str = 'abgs topic') -> argparse.ArgumentParser:
 
 
 def _positive_int(text: str) -> int:
-    from ..cliargs import number
+    from ...cliargs import number
 
     return number(1, 1_000_000, kind=int)(text)  # rclpy's QoS depth must fit a C int
 

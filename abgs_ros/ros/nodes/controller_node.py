@@ -13,12 +13,12 @@ from __future__ import annotations
 import json
 
 from rclpy.serialization import deserialize_message
-from ..errors import RunFailed
-from ..sim.schedule import Stepper
-from . import contract as c
-from .handshake import Membership, check_inputs
-from .lockstep import Inbox, deliver_all, publishers_matched, subscriptions_matched, wait_until
-from .messages import decode, encode
+from ...errors import RunFailed
+from ...sim.schedule import Stepper
+from ..transport import contract as c
+from ..transport.handshake import Membership, check_inputs
+from ..transport.lockstep import Inbox, deliver_all, publishers_matched, subscriptions_matched, wait_until
+from ..transport.messages import decode, encode
 
 IDLE_WAIT_S = 0.2
 #: steps between two checks that each input still has exactly one publisher

@@ -15,14 +15,14 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ..model.params import load_config, parse_override
+from ...model.params import load_config, parse_override
 
 PING_PONG_PAIRS = 5
 
 
 def measure(scenario: str = "straight_dry", mode: str = "integrated", samples: int = 2000,
             overrides: dict | None = None, progress=print) -> dict:
-    from ..sim.engine import run_inprocess
+    from ...sim.engine import run_inprocess
     from .bench_pingpong import measure_ping_pong
     from .launcher import run_graph
 
@@ -55,8 +55,8 @@ def measure(scenario: str = "straight_dry", mode: str = "integrated", samples: i
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ..cliargs import Parser, number
-    from ..model.params import MODES, ConfigError
+    from ...cliargs import Parser, number
+    from ...model.params import MODES, ConfigError
 
     parser = Parser(prog="abgs bench", description=__doc__.split("\n\n")[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object only")

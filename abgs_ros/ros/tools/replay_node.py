@@ -19,13 +19,13 @@ import time
 
 import yaml
 
-from .. import shutdown
-from ..cliargs import Parser, number
-from ..errors import Interrupted
-from ..exit_status import BAD_INPUT, FAILED
-from ..io.bag import BagError, BagReader
-from .contract import CLOCK, message_class
-from .env import ensure_localhost_discovery
+from ... import shutdown
+from ...cliargs import Parser, number
+from ...errors import Interrupted
+from ...exit_status import BAD_INPUT, FAILED
+from ...io.bag import BagError, BagReader
+from ..transport.contract import CLOCK, message_class
+from ..transport.env import ensure_localhost_discovery
 
 def qos_from_profile(text: str):
     """An rclpy QoSProfile from a bag's offered_qos_profiles (the first one)."""
@@ -115,7 +115,7 @@ def replay(node, bag: str, rate: float, loop: bool, topics: list[str] | None, lo
 
 
 def _ros_main(argv: list[str]) -> int:
-    from .node_main import run_node
+    from ..nodes.node_main import run_node
     from rcl_interfaces.msg import ParameterDescriptor
 
     def body(node):

@@ -7,7 +7,7 @@ rclpy, so it can run before ``rclpy.init()`` (the discovery range is read then).
   unless the user chose a discovery setup of their own (DESIGN.md section 7).
 * :func:`node_environment` builds the environment for a child node process
   (start it with :func:`node_command`, i.e. this interpreter, ``sys.executable``).
-* ``python -m abgs_ros.ros.env lo-up`` brings the loopback interface up, for a
+* ``python -m abgs_ros.ros.transport.env lo-up`` brings the loopback interface up, for a
   fresh network namespace (``unshare --net``) on a machine without ``ip``.
 """
 
@@ -17,7 +17,7 @@ import os
 import sys
 from typing import Mapping, MutableMapping, Optional, Sequence
 
-from ..exit_status import BAD_INPUT, FAILED
+from ...exit_status import BAD_INPUT, FAILED
 
 #: variables by which a user chooses how DDS discovery reaches other hosts
 DISCOVERY_VARIABLES = (
@@ -108,10 +108,10 @@ def _main(argv: Sequence[str]) -> int:
         try:
             bring_up_loopback()
         except OSError as exc:
-            print(f'abgs_ros.ros.env: cannot bring lo up: {exc}', file=sys.stderr)
+            print(f'abgs_ros.ros.transport.env: cannot bring lo up: {exc}', file=sys.stderr)
             return FAILED
         return 0
-    print('usage: python -m abgs_ros.ros.env lo-up', file=sys.stderr)
+    print('usage: python -m abgs_ros.ros.transport.env lo-up', file=sys.stderr)
     return BAD_INPUT
 
 

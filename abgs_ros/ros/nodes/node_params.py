@@ -11,7 +11,7 @@ from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
-from ..model.params import MODES, Config, ConfigError, load_config, load_flat, spec_for
+from ...model.params import MODES, Config, ConfigError, load_config, load_flat, spec_for
 
 _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}

@@ -13,13 +13,13 @@ import statistics
 import sys
 import time
 
-from ..errors import Interrupted
-from ..sim.plant import PlantSession
-from . import contract as c
-from .handshake import RunOffer, check_alone, check_inputs
-from .lockstep import Inbox, deliver_all, publishers_matched, subscriptions_matched, wait_until
-from ..sim.schedule import ACT, SENSE
-from .messages import NS, controller_messages, decode, recorder_messages
+from ...errors import Interrupted
+from ...sim.plant import PlantSession
+from ..transport import contract as c
+from ..transport.handshake import RunOffer, check_alone, check_inputs
+from ..transport.lockstep import Inbox, deliver_all, publishers_matched, subscriptions_matched, wait_until
+from ...sim.schedule import ACT, SENSE
+from ..transport.messages import NS, controller_messages, decode, recorder_messages
 from .node_main import run_node
 from .node_params import declare_config
 

@@ -15,13 +15,13 @@ from pathlib import Path
 
 from rclpy.serialization import deserialize_message
 
-from ..errors import Interrupted, RunFailed
-from ..outputs import write_text_atomic
-from ..io.bag import BagWriter, qos_profiles_yaml
-from . import contract as c
-from .handshake import check_alone, check_inputs, join_run
-from .lockstep import Inbox, subscriptions_matched, wait_until
-from .messages import NS
+from ...errors import Interrupted, RunFailed
+from ...outputs import write_text_atomic
+from ...io.bag import BagWriter, qos_profiles_yaml
+from ..transport import contract as c
+from ..transport.handshake import check_alone, check_inputs, join_run
+from ..transport.lockstep import Inbox, subscriptions_matched, wait_until
+from ..transport.messages import NS
 from .node_main import run_node
 from .node_params import declare_config
 
@@ -40,7 +40,7 @@ class Recorder:
         run = declared.run
         out = run["recorder.output_dir"]
         if not out:
-            from ..model.params import ConfigError
+            from ...model.params import ConfigError
 
             raise ConfigError("recorder.output_dir", "required: the bag directory to write")
         self.out = Path(out)
@@ -167,8 +167,8 @@ class Recorder:
         if interrupted or steps is None:
             self.node.get_logger().warning(f"bag closed before the run finished: {self.out}")
             return 0
-        from ..io.bag_series import series_from_bag
-        from ..sim.metrics import compute_metrics
+        from ...io.bag_series import series_from_bag
+        from ...sim.metrics import compute_metrics
 
         series = series_from_bag(self.out, self.config)
         metrics = compute_metrics(self.config, self.scenario, self.mode,

@@ -10,10 +10,10 @@ from __future__ import annotations
 import sys
 from typing import Callable
 
-from .. import shutdown
-from ..errors import AbgsError, Interrupted
-from ..exit_status import FAILED
-from .env import ensure_localhost_discovery
+from ... import shutdown
+from ...errors import AbgsError, Interrupted
+from ...exit_status import FAILED
+from ..transport.env import ensure_localhost_discovery
 
 
 def run_node(name: str, body: Callable, argv: list[str] | None = None) -> int:
@@ -38,7 +38,7 @@ def run_node(name: str, body: Callable, argv: list[str] | None = None) -> int:
         print(f"{name}: error: {exc}", file=sys.stderr)
         return exc.exit_status
     except OSError as exc:
-        from ..errors import io_error
+        from ...errors import io_error
 
         print(f"{name}: error: {io_error(exc)}", file=sys.stderr)
         return FAILED

@@ -30,8 +30,8 @@ import time
 import uuid
 from dataclasses import dataclass
 
-from ..errors import BadInput, RunFailed
-from ..model.params import Config, load_config
+from ...errors import BadInput, RunFailed
+from ...model.params import Config, load_config
 from . import contract as c
 from .lockstep import READY_TOPIC, Inbox, deliver_all
 
