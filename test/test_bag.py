@@ -357,3 +357,25 @@ def test_qos_profile_yaml():
     assert yaml.safe_load(QOS)[0]["history"] == "keep_all"
     with pytest.raises(ValueError):
         qos_profiles_yaml(0)
+
+
+def test_raw_messages_and_what_the_file_claims(bag, tmp_path):
+    directory, written = bag
+    reader = BagReader(directory)
+    assert reader.read_counts is None  # nothing read yet
+    raw = list(reader.raw_messages(["/clock", "/vehicle/pose"]))
+    assert raw == [(t, d, ns) for t, _, d, ns in written if t in ("/clock", "/vehicle/pose")]
+    assert reader.read_counts == {topic: STEPS for topic in TOPICS}  # every topic, wanted or not
+    assert reader.summary_counts() == {topic: STEPS for topic in TOPICS}
+    info, problem = reader.metadata()
+    assert problem is None and info["message_count"] == STEPS * len(TOPICS)
+    assert reader.custom_data() == {"scenario": "straight_dry", "steps": str(STEPS)}
+    # a cut file: no summary to claim anything, and fewer messages readable than written
+    cut = tmp_path / "cut.mcap"
+    data = (directory / f"{directory.name}_0.mcap").read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    reader = BagReader(cut)
+    assert reader.summary_counts() is None and reader.metadata() == (None, None)
+    n = sum(1 for _ in reader.raw_messages())
+    assert 0 < n < len(written) and sum(reader.read_counts.values()) == n
+    assert len(reader.problems) == 1 and f"after {n} messages" in reader.problems[0]

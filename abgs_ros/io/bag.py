@@ -15,8 +15,15 @@ A bag written by :class:`BagWriter` is a directory::
 The writer takes already-serialized CDR bytes (e.g. from an rclpy raw subscription);
 this module does not import rclpy. :class:`BagReader` reads such a bag, or any
 ros2-profile MCAP file, in file order, and copes with a file cut short (a recorder
-killed with SIGKILL: no summary, no footer, a partial last chunk) by returning
-what is readable and listing what was wrong in ``reader.problems``.
+killed with SIGKILL: no summary, no footer, a partial last chunk) or damaged (a chunk
+that fails its CRC or does not decompress) by returning what is readable up to the
+damage and listing what was wrong in ``reader.problems``.  It parses records itself
+(``struct`` over each decompressed chunk: a chunk is checked whole before any of its
+messages is yielded) and streams: memory holds one chunk, whatever the bag's size.
+:meth:`BagReader.raw_messages` yields bare ``(topic, bytes, log time)`` tuples for
+readers of millions of messages; :meth:`BagReader.summary_counts`,
+:meth:`BagReader.metadata` and :meth:`BagReader.custom_data` give what the file's
+summary and metadata.yaml claim, to check what was read against.
 """
 
 from __future__ import annotations
@@ -28,14 +35,16 @@ import threading
 import weakref
 import zlib
 from dataclasses import dataclass
+from io import BytesIO
 from pathlib import Path
 from typing import Any, BinaryIO, Iterable, Iterator, NamedTuple
 
 import yaml
+import zstandard
 from mcap import __version__ as _MCAP_VERSION
+from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
-from mcap.records import Channel, DataEnd, Footer, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, DataEnd, Footer, Schema
 from mcap.writer import CompressionType, Writer
 
 from .msgdefs import message_definition, normalize_type_name
@@ -424,6 +433,7 @@ class _Scan:
         self.messages = 0
         self.data_end = False
         self.footer = False
+        self.from_summary = False  # counts are what the file's summary section states
         self.problem: str | None = None
 
 
@@ -441,6 +451,7 @@ class BagReader:
         self.path = Path(path)
         self.files = self._resolve(self.path)
         self.problems: list[str] = []
+        self.read_counts: dict[str, int] | None = None  # set by a whole raw_messages() pass
         self._scans: dict[Path, _Scan] = {}
         for file in self.files:
             self._scans[file] = self._inspect(file)
@@ -468,21 +479,95 @@ class BagReader:
         """topic -> number of readable messages."""
         return {topic: info.message_count for topic, info in self.topics().items()}
 
+    def summary_counts(self) -> dict[str, int] | None:
+        """topic -> message count as the files' summary sections state it (what the writer
+        wrote), or None when a file has no readable summary (then only a scan can count)."""
+        if not all(scan.from_summary for scan in self._scans.values()):
+            return None
+        return self.message_counts()
+
+    def metadata(self) -> tuple[dict[str, Any] | None, str | None]:
+        """(``rosbag2_bagfile_information`` of the metadata.yaml describing these files, or
+        None; a sentence on why it is unusable, or None).  For a path to one .mcap file,
+        the metadata.yaml beside it counts only when it lists that file."""
+        meta = (self.path if self.path.is_dir() else self.path.parent) / "metadata.yaml"
+        if not meta.is_file():
+            return None, None
+        try:
+            info = yaml.safe_load(meta.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
+            if not isinstance(info, dict):
+                raise TypeError("rosbag2_bagfile_information is not a mapping")
+            listed = [str(p) for p in info.get("relative_file_paths") or []]
+        except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError) as exc:
+            return None, f"{meta}: unreadable ({type(exc).__name__}: {exc})"
+        if self.path.is_file() and self.path.name not in listed:
+            return None, None
+        return info, None
+
+    def custom_data(self) -> dict[str, str]:
+        """metadata.yaml's ``custom_data``, else that of the MCAP's "rosbag2" metadata
+        record (a complete file keeps a copy); {} when neither is readable."""
+        info, _ = self.metadata()
+        if info is not None and isinstance(info.get("custom_data"), dict):
+            return {str(k): str(v) for k, v in info["custom_data"].items()}
+        for file in self.files:
+            try:
+                with open(file, "rb") as f:
+                    for record in make_reader(f).iter_metadata():
+                        if record.name == "rosbag2":
+                            inner = yaml.safe_load(record.metadata.get("serialized_metadata", ""))
+                            custom = inner.get("custom_data") if isinstance(inner, dict) else None
+                            if isinstance(custom, dict):
+                                return {str(k): str(v) for k, v in custom.items()}
+            except Exception:  # a file without summary or index: no cheap way to the record
+                continue
+        return {}
+
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
         """Yield the messages (of ``topics``, if given) in file order."""
         wanted = None if topics is None else {topics} if isinstance(topics, str) else set(topics)
         for file in self.files:
             scan = _Scan()
             for record in self._records(file, scan):
-                if isinstance(record, Message):
-                    channel = scan.channels.get(record.channel_id)
+                if type(record) is tuple:
+                    channel_id, sequence, log_time, publish_time, data = record
+                    channel = scan.channels.get(channel_id)
                     if channel is None or (wanted is not None and channel.topic not in wanted):
                         continue
                     schema = scan.schemas.get(channel.schema_id)
-                    yield BagMessage(channel.topic, schema.name if schema else "", record.data,
-                                     record.log_time, record.publish_time, record.sequence)
+                    yield BagMessage(channel.topic, schema.name if schema else "", data,
+                                     log_time, publish_time, sequence)
             if scan.problem and scan.problem not in self.problems:
                 self.problems.append(scan.problem)
+
+    def raw_messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, bytes, int]]:
+        """``(topic, CDR bytes, log time ns)`` in file order: :meth:`messages` without an
+        object per message, for readers that go through millions of them.  Once it is
+        exhausted, ``read_counts`` holds how many messages of each topic (wanted or not)
+        were readable, which for a damaged file can be fewer than :meth:`topics` says."""
+        wanted = None if topics is None else {topics} if isinstance(topics, str) else set(topics)
+        read: dict[str, int] = {}
+        for file in self.files:
+            scan = _Scan()
+            names: dict[int, str | None] = {}  # channel id -> topic, None when not wanted
+            for record in self._records(file, scan):
+                if type(record) is tuple:
+                    topic = names.get(record[0], "")
+                    if topic == "":
+                        channel = scan.channels.get(record[0])
+                        if channel is None:
+                            continue
+                        topic = channel.topic if wanted is None or channel.topic in wanted else None
+                        names[record[0]] = topic
+                    if topic is not None:
+                        yield topic, record[4], record[2]
+            for channel_id, n in scan.counts.items():
+                channel = scan.channels.get(channel_id)
+                if channel is not None:
+                    read[channel.topic] = read.get(channel.topic, 0) + n
+            if scan.problem and scan.problem not in self.problems:
+                self.problems.append(scan.problem)
+        self.read_counts = read
 
     # -- internals
 
@@ -524,27 +609,125 @@ class BagReader:
 
     @staticmethod
     def _records(file: Path, scan: _Scan) -> Iterator[Any]:
-        """Stream the records of ``file``, filling ``scan``; stop at the first damage."""
+        """Stream the records of ``file``, filling ``scan``; stop at the first damage.
+
+        Yields Schema and Channel records, DataEnd and Footer, and each message as a tuple
+        ``(channel_id, sequence, log_time, publish_time, data)``.  Records are parsed here
+        with ``struct`` rather than by mcap's StreamReader, which reads every field through
+        a Python stream object and parses every message index: that made a 200 s run
+        (2.4 million messages) a quarter of a minute of parsing before any decoding.  What
+        is checked is the same: chunk CRCs, the data section CRC, record lengths, magic.
+        """
         with open(file, "rb") as f:
             size = os.fstat(f.fileno()).st_size
             good = len(_MCAP_MAGIC)  # end of the last record read whole (a chunk is one record)
             try:
-                for record in StreamReader(f, validate_crcs=True).records:
+                if f.read(len(_MCAP_MAGIC)) != _MCAP_MAGIC:
+                    raise _Unreadable("no MCAP magic at the start")
+                crc = zlib.crc32(_MCAP_MAGIC)  # of the data section, as DataEnd states it
+                while True:
+                    head = f.read(9)
+                    if len(head) < 9:
+                        raise EOFError("file ends between records")
+                    opcode, length = _RECORD_HEAD.unpack(head)
+                    if length > size - good - 9:
+                        raise EOFError(f"a record of {length} bytes runs past the end of the file")
+                    body = f.read(length)
+                    if opcode == _OP_CHUNK:
+                        items = _chunk_records(body)
+                    elif opcode == _OP_MESSAGE:
+                        items = [_message(body, 0, length)]
+                    elif opcode in _PARSERS:
+                        items = [_PARSERS[opcode](ReadDataStream(BytesIO(body)))]
+                    else:  # indexes, statistics, metadata, attachments: not needed to read
+                        items = []
+                    if opcode == _OP_DATA_END:
+                        expected = items[0].data_section_crc
+                        if expected and expected != crc:
+                            raise _Unreadable(f"data section CRC mismatch: {expected} stated, "
+                                              f"{crc} read")
+                    else:
+                        crc = zlib.crc32(body, zlib.crc32(head, crc))
                     good = f.tell()
-                    if isinstance(record, Schema):
-                        scan.schemas[record.id] = record
-                    elif isinstance(record, Channel):
-                        scan.channels[record.id] = record
-                    elif isinstance(record, Message):
-                        scan.messages += 1
-                        scan.counts[record.channel_id] = scan.counts.get(record.channel_id, 0) + 1
-                    elif isinstance(record, DataEnd):
-                        scan.data_end = True
-                    elif isinstance(record, Footer):
-                        scan.footer = True
-                    yield record
-            except Exception as exc:  # EndOfFile, struct.error, zstd/lz4 errors, CRC mismatch
+                    for item in items:
+                        if type(item) is tuple:
+                            scan.messages += 1
+                            scan.counts[item[0]] = scan.counts.get(item[0], 0) + 1
+                        elif isinstance(item, Schema):
+                            scan.schemas[item.id] = item
+                        elif isinstance(item, Channel):
+                            scan.channels[item.id] = item
+                        elif isinstance(item, DataEnd):
+                            scan.data_end = True
+                        elif isinstance(item, Footer):
+                            scan.footer = True
+                        yield item
+                    if opcode == _OP_FOOTER:
+                        if f.read(len(_MCAP_MAGIC)) != _MCAP_MAGIC:
+                            raise _Unreadable("no closing magic")
+                        return
+            except Exception as exc:  # EOFError, struct.error, zstd/lz4 errors, CRC mismatch
                 scan.problem = _damage(f, file.name, size, good, scan, exc)
+
+
+class _Unreadable(ValueError):
+    """A record that is whole but wrong (CRC, sizes, magic)."""
+
+
+_RECORD_HEAD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression length
+_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x03, 0x04, 0x05, 0x06
+_OP_FOOTER, _OP_DATA_END = 0x02, 0x0F
+_PARSERS = {_OP_SCHEMA: Schema.read, _OP_CHANNEL: Channel.read, _OP_DATA_END: DataEnd.read,
+            _OP_FOOTER: Footer.read}
+
+
+def _message(buf: bytes, start: int, length: int) -> tuple[int, int, int, int, bytes]:
+    if length < _MESSAGE_HEAD.size:
+        raise _Unreadable(f"a message record of {length} bytes")
+    return (*_MESSAGE_HEAD.unpack_from(buf, start), buf[start + _MESSAGE_HEAD.size:start + length])
+
+
+def _chunk_records(body: bytes) -> list[Any]:
+    """The records of one chunk record, all or none: decompressed and CRC-checked first."""
+    _, _, size, crc, name_len = _CHUNK_HEAD.unpack_from(body, 0)
+    pos = _CHUNK_HEAD.size
+    compression = body[pos:pos + name_len].decode()
+    pos += name_len
+    (records_len,) = struct.unpack_from("<Q", body, pos)
+    pos += 8
+    packed = body[pos:pos + records_len]
+    if len(packed) != records_len:
+        raise _Unreadable(f"chunk records of {records_len} bytes in a record of {len(body)}")
+    if compression == "zstd":
+        data = zstandard.decompress(packed, size)
+    elif compression == "lz4":
+        import lz4.frame  # only for lz4 chunks (mcap's writer needs it for those too)
+
+        data = lz4.frame.decompress(packed)
+    elif compression == "":
+        data = packed
+    else:
+        raise _Unreadable(f"unknown chunk compression {compression!r}")
+    if len(data) != size:
+        raise _Unreadable(f"chunk decompresses to {len(data)} bytes, not the {size} stated")
+    if crc and zlib.crc32(data) != crc:
+        raise _Unreadable(f"chunk CRC mismatch: {crc} stated, {zlib.crc32(data)} computed")
+    items: list[Any] = []
+    pos, end = 0, len(data)
+    head = _RECORD_HEAD.unpack_from
+    while pos < end:
+        opcode, length = head(data, pos)
+        pos += 9
+        if pos + length > end:
+            raise _Unreadable("a record runs past the end of its chunk")
+        if opcode == _OP_MESSAGE:
+            items.append(_message(data, pos, length))
+        elif opcode in (_OP_SCHEMA, _OP_CHANNEL):
+            items.append(_PARSERS[opcode](ReadDataStream(BytesIO(data[pos:pos + length]))))
+        pos += length
+    return items
 
 
 def _damage(f: BinaryIO, name: str, size: int, good: int, scan: _Scan, exc: Exception) -> str:
@@ -602,4 +785,5 @@ def _summary(file: Path) -> _Scan | None:
     scan.counts = dict(summary.statistics.channel_message_counts)
     scan.messages = summary.statistics.message_count
     scan.footer = True
+    scan.from_summary = True
     return scan

@@ -1,75 +1,408 @@
-"""A graph run's bag back into the run's time series (the columns of sim/timeseries.py).
+"""A graph run's bag back into the run's time series (the columns of sim/timeseries.py),
+and what about the bag is damaged.
 
 The n-th message on each per-step topic is step n; time is n * control_period, as in
-the in-process engine, so both engines' series compare exactly.  Messages are decoded
-with mcap-ros2-support's CDR decoder from the bag's own ros2msg schemas (no ROS
-needed).  A controller that died leaves its topics short: the plant's fallback stands
-in for the missing steps (the driver's request, no steering correction).
+the in-process engine, so both engines' series compare exactly.  A controller that
+died leaves its topics short: the plant's fallback stands in for the missing steps
+(the driver's request, no steering correction) - that is a note, not damage, when
+the bag's ``diagnostics/events`` (or the caller) holds the plant's fallback event.
+
+Streaming, in bounded memory: the bag is read once, message by message
+(:meth:`BagReader.raw_messages`), and each message's few float64 go straight into a
+compact ``array('d')`` per topic; no list of messages or decoded objects is kept.  A
+200 s run (200 000 steps, 2.4 million messages) needs about two of its series' size
+(52 float64 a step, 83 MB) at the peak, where decoding every message first took 2 GB.
+The CDR payloads are decoded here with ``struct`` (little and big endian), checked
+field by field against the layouts of their types; the byte prefix before the
+numbers (encapsulation, frame id, array layout) is the same in every message of a
+topic, so after the first message a prefix comparison and one ``unpack_from`` do.
+
+Damage: :func:`read_bag` reads only what is readable and says, in
+:attr:`BagSeries.problems`, everything that makes the bag not whole: the reader's
+problems (a truncated file, a chunk whose CRC or compression fails, no summary), a
+summary section or a ``metadata.yaml`` whose counts differ from what was read,
+per-step topics with unequal counts, a message whose stamp is not its step's or
+that cannot be decoded (its topic is read up to there), a missing topic, a bag the
+recorder closed before the run finished (``custom_data`` abgs_status).  The series
+holds the steps every per-step topic has whole (``BagSeries.steps``; a controller's
+topics the plant's fallback replaced excepted); ``BagSeries.expected_steps`` is what
+the bag claims the run had (None when nothing says, as for a cut file on its own).
 """
 from __future__ import annotations
 
+import json
+import struct
+from array import array
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from mcap.records import Schema
-from mcap_ros2.decoder import DecoderFactory
+import numpy as np
 
 from ..model.params import Config
-from ..sim.timeseries import TimeSeries
-from .bag import BagReader
-from .msgdefs import message_definition
+from ..sim.timeseries import COLUMNS, TimeSeries
+from .bag import BagError, BagReader
+
+NS = 1_000_000_000
+_COL = {name: j for j, name in enumerate(COLUMNS)}
 
 
-class _Decoders:
-    def __init__(self):
-        self.factory = DecoderFactory()
-        self.cache = {}
-
-    def __call__(self, type_name: str):
-        if type_name not in self.cache:
-            text = message_definition(type_name).text
-            schema = Schema(id=len(self.cache) + 1, name=type_name, encoding="ros2msg", data=text.encode())
-            self.cache[type_name] = self.factory.decoder_for("cdr", schema)
-        return self.cache[type_name]
+def _cols(*names: str) -> list[int]:
+    return [_COL[n] for n in names]
 
 
-def read_topics(path: Path) -> tuple[dict[str, list], list[str]]:
-    """Decoded messages per topic (leading '/' stripped except /clock), and reader problems."""
+def _wheel_cols(prefix: str) -> list[int]:
+    return _cols(*(f"{prefix}_{w}" for w in ("fl", "fr", "rl", "rr")))
+
+
+_CLOCK = "rosgraph_msgs/msg/Clock"
+_ARRAY = "std_msgs/msg/Float64MultiArray"
+_FLOAT = "std_msgs/msg/Float64"
+_STAMPED = "geometry_msgs/msg/{}Stamped"
+_DIAG_COLS = [_COL["yaw_rad"]] + list(range(_COL["fz_n_fl"], _COL["susp_zurd_mps"] + 1))
+
+#: per-step topic (bag name without the leading "/", except /clock) ->
+#: (type, values in the message, which of them are kept, their columns)
+PLANT_TOPICS = {
+    "/clock": (_CLOCK, 0, (), []),
+    "wheel_speeds": (_ARRAY, 4, (0, 1, 2, 3), _wheel_cols("omega_rps")),
+    "vehicle/twist": (_STAMPED.format("Twist"), 6, (0, 1, 5),
+                      _cols("vx_mps", "vy_mps", "yaw_rate_rps")),
+    "vehicle/pose": (_STAMPED.format("Pose"), 7, (0, 1), _cols("x_m", "y_m")),
+    "vehicle/accel": (_STAMPED.format("Accel"), 6, (0, 1, 5),
+                      _cols("ax_mps2", "ay_mps2", "yaw_accel_rps2")),
+    "driver/brake_request": (_ARRAY, 4, (0, 1, 2, 3), _wheel_cols("request_nm")),
+    "driver/steering_angle": (_FLOAT, 1, (0,), _cols("steer_driver_rad")),
+    "diagnostics/plant": (_ARRAY, 21, tuple(range(21)), _DIAG_COLS),
+}
+CONTROLLER_TOPICS = {
+    "wheel_slip": (_ARRAY, 4, (0, 1, 2, 3), _wheel_cols("slip")),
+    "brake_torque": (_ARRAY, 4, (0, 1, 2, 3), _wheel_cols("torque_cmd_nm")),
+    "diagnostics/slip_target": (_ARRAY, 4, (0, 1, 2, 3), _wheel_cols("slip_target")),
+    "steering_correction": (_FLOAT, 1, (0,), _cols("steer_correction_rad")),
+}
+#: who publishes each controller topic (their fallback event names the controller)
+PUBLISHER = {"wheel_slip": "slip_controller", "brake_torque": "slip_controller",
+             "diagnostics/slip_target": "slip_controller",
+             "steering_correction": "steering_controller"}
+EVENTS, RUN_STATUS = "diagnostics/events", "diagnostics/run_status"
+
+
+def _name(topic: str) -> str:
+    return topic if topic == "/clock" else topic.lstrip("/")
+
+
+def _bag_name(name: str) -> str:
+    return name if name.startswith("/") else "/" + name
+
+
+class _Bad(ValueError):
+    """A message that does not decode as its type."""
+
+
+_ENDIAN = {b"\x00\x00": ">", b"\x00\x01": "<"}  # CDR_BE, CDR_LE encapsulation
+
+
+def _endian(data: bytes) -> str:
+    e = _ENDIAN.get(bytes(data[:2]))
+    if e is None:
+        raise _Bad(f"encapsulation {bytes(data[:2]).hex()} is not plain CDR")
+    return e
+
+
+def _align(pos: int, n: int) -> int:
+    return pos + (-(pos - 4) % n)  # CDR aligns relative to the end of the 4-byte header
+
+
+class _Track:
+    """One topic being read: its kept values, appended to an ``array('d')``."""
+
+    def __init__(self, name: str, type_name: str, size: int, keep: tuple[int, ...], cols: list[int],
+                 period_ns: int):
+        self.name, self.type_name, self.size = name, type_name, size
+        self.keep, self.cols = keep, cols
+        self.values: array | None = array("d")
+        self.count = 0
+        self.stopped: str | None = None  # why the rest of this topic is not read
+        self.period_ns = period_ns
+        kind = type_name.rsplit("/", 1)[-1]
+        self.stamped = kind.endswith("Stamped") or kind == "Clock"
+        self._layout = {"Clock": self._layout_clock, "Float64MultiArray": self._layout_array,
+                        "Float64": self._layout_float}.get(kind, self._layout_stamped)
+        # the layout of the last message decoded: header bytes, the fixed bytes from
+        # ``start`` to ``offset`` (frame id, array layout), total length, unpackers
+        self._head = b""
+        self._fixed = b""
+        self._start = self._offset = 0
+        self._length = -1
+        self._stamp = self._unpack = None
+        self._all = len(keep) == size
+
+    def add(self, data: bytes) -> None:
+        if self.stopped:
+            return
+        try:
+            if not (len(data) == self._length and data.startswith(self._head)
+                    and data.startswith(self._fixed, self._start)):
+                self._layout(data)  # the first message, or one laid out otherwise
+            if self.stamped:
+                sec, nanosec = self._stamp(data, 4)
+                if sec * NS + nanosec != self.count * self.period_ns:
+                    raise _Bad(f"stamped {sec * NS + nanosec} ns, where step {self.count} is at "
+                               f"{self.count * self.period_ns} ns (messages missing before it, or "
+                               f"a control period other than the configuration's)")
+            if self.keep:
+                v = self._unpack(data, self._offset)
+                self.values.extend(v if self._all else [v[i] for i in self.keep])
+        except (_Bad, struct.error) as exc:
+            self.stopped = (f"message {self.count} on {_bag_name(self.name)}: {exc}; that topic is "
+                            f"read up to step {self.count}")
+            return
+        self.count += 1
+
+    def _set(self, data: bytes, endian: str, start: int, offset: int, n: int) -> None:
+        if n != self.size:
+            raise _Bad(f"{n} values, not {self.size}")
+        if len(data) != offset + 8 * n:
+            raise _Bad(f"{len(data)} bytes where the layout has {offset + 8 * n}")
+        self._head, self._fixed = bytes(data[:4]), bytes(data[start:offset])
+        self._start, self._offset, self._length = start, offset, len(data)
+        self._stamp = struct.Struct(endian + "iI").unpack_from
+        self._unpack = struct.Struct(f"{endian}{n}d").unpack_from
+
+    def _layout_clock(self, data: bytes) -> None:
+        self._set(data, _endian(data), 12, 12, 0)
+
+    def _layout_float(self, data: bytes) -> None:
+        self._set(data, _endian(data), 4, 4, 1)  # a float64 right after the header
+
+    def _layout_stamped(self, data: bytes) -> None:
+        e = _endian(data)
+        (length,) = struct.unpack_from(e + "I", data, 12)  # after the stamp: the frame id
+        if 16 + length > len(data):
+            raise _Bad("the frame id runs past the end")
+        offset = _align(16 + length, 8)
+        self._set(data, e, 12, offset, (len(data) - offset) // 8)
+
+    def _layout_array(self, data: bytes) -> None:
+        e = _endian(data)
+        u32 = struct.Struct(e + "I").unpack_from
+        (n_dim,) = u32(data, 4)
+        pos = 8
+        if n_dim > 16:
+            raise _Bad(f"{n_dim} layout dimensions")
+        for _ in range(n_dim):
+            (length,) = u32(data, _align(pos, 4))
+            pos = _align(_align(pos, 4) + 4 + length, 4) + 8  # label, size, stride
+        pos = _align(pos, 4) + 4  # data_offset
+        (n,) = u32(data, pos)
+        self._set(data, e, 4, _align(pos + 4, 8), n)
+
+
+def _string(data: bytes) -> str:
+    e = _endian(data)
+    (length,) = struct.unpack_from(e + "I", data, 4)
+    return bytes(data[8:8 + length]).rstrip(b"\x00").decode()
+
+
+@dataclass
+class BagSeries:
+    """What :func:`read_bag` read: the series and what is wrong with the bag."""
+
+    series: TimeSeries
+    steps: int  # rows of ``series``: the steps every per-step topic has whole
+    expected_steps: int | None  # what the summary, metadata.yaml or run status say the run
+    # had; None when nothing says (a cut file without metadata.yaml)
+    counts: dict[str, int]  # messages read whole per bag topic
+    problems: list[str] = field(default_factory=list)  # damage, one sentence each
+    notes: list[str] = field(default_factory=list)  # not damage (a controller the plant replaced)
+    custom_data: dict[str, str] = field(default_factory=dict)  # the bag's scenario and mode
+    fallback_controllers: set[str] = field(default_factory=set)
+
+    @property
+    def damaged(self) -> bool:
+        return bool(self.problems)
+
+    def steps_read(self) -> str:
+        """``read N of M steps`` (or, M unknown, ``read N steps, of how many is not known``)."""
+        if self.expected_steps is None:
+            return f"read {self.steps} steps, of how many is not known"
+        return f"read {self.steps} of {self.expected_steps} steps"
+
+    def headline(self) -> str:
+        """``read N of M steps; <problem>; <problem>``."""
+        return "; ".join([self.steps_read(), *self.problems])
+
+
+def count_mismatch(what: str, listed: dict[str, int], read: dict[str, int]) -> str | None:
+    differ = [t for t in sorted(set(listed) | set(read)) if listed.get(t, 0) != read.get(t, 0)]
+    if not differ:
+        return None
+    shown = "; ".join(f"{t}: {listed.get(t, 0)} listed, {read.get(t, 0)} read" for t in differ[:3])
+    more = f"; and {len(differ) - 3} more topics" if len(differ) > 3 else ""
+    return f"{what} counts differ from the messages read ({shown}{more})"
+
+
+def read_bag(path: Path, config: Config, fallback_controllers: set[str] | None = None) -> BagSeries:
+    """Stream the bag at ``path`` (a bag directory or one .mcap file) into a series.
+
+    ``fallback_controllers``: controllers the caller knows the plant replaced (e.g. from
+    metrics.json), added to the fallback events found in the bag.  Raises
+    :class:`BagError` for a path that is not a bag or a bag with none of the per-step
+    topics; every other problem goes into the result's ``problems``.
+    """
+    path = Path(path)
     reader = BagReader(path)
-    decode = _Decoders()
-    per_topic: dict[str, list] = {}
-    for m in reader.messages():
-        name = m.topic if m.topic == "/clock" else m.topic.lstrip("/")
-        per_topic.setdefault(name, []).append(decode(m.type_name)(m.data))
-    return per_topic, list(reader.problems)
+    period_ns = round(config.sim.control_period_s * NS)
+    info = reader.topics()
+    planned = reader.summary_counts()  # what the writer said it wrote
+    known = {**PLANT_TOPICS, **CONTROLLER_TOPICS}
+    present = {_name(t): t for t in info}
+    if not set(known) & set(present) and not reader.problems:  # a damaged one may have lost them
+        raise BagError(f"{path}: none of the per-step topics of a graph run "
+                       f"(it has {', '.join(sorted(info)) or 'no topics'})")
+    problems: list[str] = []
+    tracks: dict[str, _Track] = {}
+    absent = [_bag_name(n) for n in PLANT_TOPICS if n not in present]
+    if absent:
+        problems.append(f"the plant's per-step topics {', '.join(absent)} are not in the bag")
+    for name, (type_name, size, keep, cols) in known.items():
+        if name not in present:
+            continue
+        got = info[present[name]].type_name
+        if got != type_name:
+            problems.append(f"{present[name]} has type {got}, not {type_name}; not read")
+            continue
+        tracks[present[name]] = _Track(name, type_name, size, keep, cols, period_ns)
+    events: list[dict] = []
+    statuses: list[dict] = []
+    wanted = set(tracks) | {t for t in info if _name(t) in (EVENTS, RUN_STATUS)}
+    for topic, data, _ in reader.raw_messages(wanted):
+        track = tracks.get(topic)
+        if track is not None:
+            track.add(data)
+            continue
+        try:
+            payload = json.loads(_string(data))
+        except (ValueError, struct.error, _Bad):
+            continue  # a status message we cannot read says nothing either way
+        if isinstance(payload, dict):
+            (events if _name(topic) == EVENTS else statuses).append(payload)
+    custom = reader.custom_data()
+    # a domain shared by several graphs: only this run's status and events count
+    run_id = custom.get("abgs_run_id")
+    ours = [p for p in statuses if run_id is None or p.get("run_id") in (None, run_id)]
+    events = [e for e in events if run_id is None or e.get("run_id") in (None, run_id)]
+    finished = [p for p in ours if p.get("state") == "finished"]
+    status = finished[-1] if finished else ours[-1] if ours else {}
+
+    stopped_early = bool(reader.problems)  # then counts at the cut differ by nature
+    problems[:0] = reader.problems
+    closed_as = custom.get("abgs_status", "complete")
+    if closed_as != "complete":  # the recorder closed the bag when the run stopped early
+        problems.append(f"the recorder closed the bag before the run finished "
+                        f"(abgs_status: {closed_as})")
+    read_counts = {t: 0 for t in info}  # every topic of the bag, those with none read too
+    read_counts.update(reader.read_counts or {})
+    counts = dict(read_counts)
+    for topic, track in tracks.items():
+        counts[topic] = track.count  # decoded whole, up to the first unreadable one
+        if track.stopped:
+            problems.append(track.stopped)
+    # ----- what the bag says it holds
+    if planned is None:
+        if not stopped_early:
+            problems.append("the file has no summary section, so its message counts cannot be "
+                            "checked")
+    else:
+        problem = count_mismatch("the file's summary section", planned, read_counts)
+        if problem:
+            problems.append(problem)
+    meta, meta_problem = reader.metadata()
+    listed: dict[str, int] = {}
+    if meta_problem:
+        problems.append(meta_problem)
+    elif meta is not None:
+        try:
+            listed = {str(t["topic_metadata"]["name"]): int(t["message_count"])
+                      for t in meta.get("topics_with_message_count") or []}
+        except (KeyError, TypeError, ValueError) as exc:
+            problems.append(f"metadata.yaml: unreadable topic counts ({type(exc).__name__}: {exc})")
+        else:
+            problem = count_mismatch("metadata.yaml", listed, read_counts)
+            if problem:
+                problems.append(problem)
+    # ----- steps: those every plant topic has whole
+    plant = {t: tr for t, tr in tracks.items() if tr.name in PLANT_TOPICS}
+    steps = min(tr.count for tr in plant.values()) if len(plant) == len(PLANT_TOPICS) else 0
+    in_file = {t: read_counts.get(t, 0) for t in plant}  # messages, decodable or not
+    most = max(in_file.values(), default=0)
+    if min(in_file.values(), default=0) != most and not stopped_early:
+        short = ", ".join(f"{t} {n}" for t, n in in_file.items() if n != most)
+        problems.append(f"the plant's per-step topics have unequal counts ({short}; the others "
+                        f"{most})")
+    plant_names = {_bag_name(n) for n in PLANT_TOPICS}
+    claims = [*(n for t, n in (planned or {}).items() if t in plant_names),
+              *(n for t, n in listed.items() if t in plant_names)]
+    if status.get("state") == "finished" and isinstance(status.get("steps"), int):
+        claims.append(status["steps"])
+    fallback = {str(e.get("controller")) for e in events if e.get("kind") == "fallback"}
+    fallback |= set(fallback_controllers or ())
+    controllers = {t: tr for t, tr in tracks.items() if tr.name in CONTROLLER_TOPICS}
+    replaced = {t for t, tr in controllers.items()
+                if PUBLISHER[tr.name] in fallback and not tr.stopped and tr.count < steps}
+    for topic, tr in controllers.items():
+        if topic in replaced:
+            continue
+        unequal = tr.count < steps or read_counts.get(topic, 0) > most
+        if unequal and not (stopped_early or tr.stopped):  # else already said, or expected
+            problems.append(f"{topic} has {read_counts.get(topic, 0)} messages, the plant's topics "
+                            f"{most}, and no fallback event names {PUBLISHER[tr.name]}")
+        steps = min(steps, tr.count)  # a shortfall nothing explains: no stand-in values either
+    notes = [f"{t}: {tr.count} of {steps} steps; {PUBLISHER[tr.name]} stopped answering and the "
+             f"plant's fallback stands in from step {tr.count}"
+             for t, tr in controllers.items() if t in replaced and tr.count < steps]
+    # what the run had: what the writer, metadata.yaml or the plant said; else, for a file
+    # read to its end, what was read; for a cut one, nothing known
+    expected = max(claims + [steps]) if claims or not stopped_early else None
+    series = _assemble(tracks, steps, config)
+    return BagSeries(series, steps, expected, counts, problems, notes, custom, fallback)
+
+
+def _assemble(tracks: dict[str, _Track], steps: int, config: Config) -> TimeSeries:
+    """The (columns, steps) array from the tracks, freeing each topic's values once
+    copied: the peak is about one series plus the largest topic, not two series."""
+    data = np.empty((len(COLUMNS), steps), dtype=np.float64)  # pages come as they are written
+    data[_COL["time_s"]] = np.arange(steps, dtype=np.float64) * config.sim.control_period_s
+    filled = {_COL["time_s"]}
+    short: dict[str, int] = {name: 0 for name in CONTROLLER_TOPICS}  # controller topic -> rows read
+    for tr in tracks.values():
+        n = min(tr.count, steps)
+        if tr.cols:
+            values = np.frombuffer(tr.values, dtype=np.float64).reshape(-1, len(tr.cols))
+            data[tr.cols, :n] = values[:n].T
+            del values  # releases the array('d') buffer, so that it can go
+            filled.update(tr.cols)
+        tr.values = None
+        if tr.name in short:
+            short[tr.name] = n
+    request = _wheel_cols("request_nm")
+    for name, n in short.items():  # the plant's fallback, from where a controller stopped
+        cols = CONTROLLER_TOPICS[name][3]
+        if n >= steps:
+            continue
+        if name == "brake_torque":
+            data[cols, n:] = data[request, n:]  # the driver's request
+        else:
+            data[cols, n:] = {"wheel_slip": np.nan, "steering_correction": 0.0,
+                              "diagnostics/slip_target": config.slip.target_slip}[name]
+        filled.update(cols)
+    missing = sorted(set(range(len(COLUMNS))) - filled)
+    if missing:
+        data[missing, :] = np.nan  # a plant topic not read: then there are no steps anyway
+    return TimeSeries.from_columns(data)
 
 
 def series_from_bag(path: Path, config: Config) -> TimeSeries:
-    topics, _problems = read_topics(Path(path))
-    period = config.sim.control_period_s
-    steps = len(topics.get("/clock", []))
-    needed = ("vehicle/twist", "vehicle/pose", "vehicle/accel", "wheel_speeds", "driver/brake_request",
-              "driver/steering_angle", "diagnostics/plant")
-    for name in needed:
-        steps = min(steps, len(topics.get(name, [])))
-    series = TimeSeries()
-    slip = topics.get("wheel_slip", [])
-    torque = topics.get("brake_torque", [])
-    target = topics.get("diagnostics/slip_target", [])
-    correction = topics.get("steering_correction", [])
-    default_target = [config.slip.target_slip] * 4
-    for k in range(steps):
-        tw = topics["vehicle/twist"][k].twist
-        pose = topics["vehicle/pose"][k].pose.position
-        acc = topics["vehicle/accel"][k].accel
-        request = list(topics["driver/brake_request"][k].data)
-        diag = list(topics["diagnostics/plant"][k].data)
-        row = [k * period, pose.x, pose.y, diag[0], tw.linear.x, tw.linear.y, tw.angular.z,
-               acc.linear.x, acc.linear.y, acc.angular.z,
-               *topics["wheel_speeds"][k].data, *request, topics["driver/steering_angle"][k].data,
-               *(slip[k].data if k < len(slip) else [float("nan")] * 4),
-               *(torque[k].data if k < len(torque) else request),
-               correction[k].data if k < len(correction) else 0.0,
-               *(target[k].data if k < len(target) else default_target),
-               *diag[1:]]
-        series.append_row([float(v) for v in row])
-    return series
+    """The series of the bag at ``path``: what is readable (:func:`read_bag` says what is
+    wrong with it)."""
+    return read_bag(Path(path), config).series

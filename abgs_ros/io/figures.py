@@ -21,6 +21,7 @@ Figures (file names used by ``abgs report`` and ``abgs_ros.reproduce``):
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -51,6 +52,7 @@ class RunData:
     scenario: Scenario | None = None
     colour: str | None = None
     config_source: str = "config/*.yaml"  # where ``config`` came from, for the report
+    metrics_source: str = "metrics.json"  # or "bag": computed from the steps read
 
     @property
     def t(self) -> np.ndarray:
@@ -93,6 +95,38 @@ class RunData:
         return np.concatenate([[0.0], np.cumsum(seg)])
 
 
+#: samples per line drawn as they are; above it (a run longer than every standard
+#: scenario's 20 s at 1 kHz) a line is drawn from the smallest and the largest sample of
+#: each of _MAX_POINTS / 2 buckets: at a figure's 1100 pixels the same picture, peaks
+#: included, without matplotlib's several copies of 200 000-point lines per figure
+_MAX_POINTS = 50_000
+
+
+def thin(x: np.ndarray, y: np.ndarray, limit: int = _MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """(x, y) unchanged up to ``limit`` samples, else the min and max sample (in order)
+    of each of ``limit / 2`` equal buckets, plus the first and the last sample."""
+    x, y = np.asarray(x), np.asarray(y)
+    n = len(y)
+    if n <= limit or x.shape != y.shape or y.ndim != 1:
+        return x, y
+    k = -(-n // (limit // 2))  # samples per bucket
+    buckets = -(-n // k)
+    padded = np.full(buckets * k, np.nan)
+    padded[:n] = y
+    padded = padded.reshape(buckets, k)
+    nan = np.isnan(padded)
+    base = np.arange(buckets) * k
+    low = base + np.argmin(np.where(nan, np.inf, padded), axis=1)
+    high = base + np.argmax(np.where(nan, -np.inf, padded), axis=1)
+    keep = np.unique(np.concatenate([[0, n - 1], np.minimum(low, n - 1), np.minimum(high, n - 1)]))
+    return x[keep], y[keep]
+
+
+def _plot(ax, x, y, *args, **kwargs):
+    """``ax.plot(x, y, ...)`` of a line that may be thinned (see :func:`thin`)."""
+    return ax.plot(*thin(x, y), *args, **kwargs)
+
+
 def colour_of(run: RunData, i: int) -> str:
     if run.colour:
         return run.colour
@@ -106,9 +140,17 @@ def new_figure(width: float = 10.0, height: float = 8.0) -> Figure:
 
 
 def save(fig: Figure, path: Path) -> Path:
+    """Write ``fig`` as PNG: under a temporary name, then renamed, so a figure that
+    failed half-way (disk full, interrupted) never sits there under its real name."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, format="png")
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        fig.savefig(tmp, dpi=DPI, format="png")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return path
 
 
@@ -152,9 +194,9 @@ def fig_motion(runs: Sequence[RunData], title: str | None = None) -> Figure:
             stop = ""
             if m.get("stopping_distance_m") is not None:
                 stop = f" (stop {m['stopping_distance_m']:.1f} m, {m['stopping_time_s']:.2f} s after onset)"
-            ax[0].plot(run.t, run.distance(), color=c, lw=1.6, label=run.label + stop)
-            ax[1].plot(run.t, run.speed, color=c, lw=1.6, label=run.label)
-            ax[2].plot(run.t, run.a["ax_mps2"], color=c, lw=1.2, label=run.label)
+            _plot(ax[0], run.t, run.distance(), color=c, lw=1.6, label=run.label + stop)
+            _plot(ax[1], run.t, run.speed, color=c, lw=1.6, label=run.label)
+            _plot(ax[2], run.t, run.a["ax_mps2"], color=c, lw=1.2, label=run.label)
             if m.get("mean_decel_mps2") is not None:
                 ax[2].axhline(-m["mean_decel_mps2"], color=c, ls="--", lw=1.0,
                               label=f"mean over the stop: {-m['mean_decel_mps2']:.2f} m/s²")
@@ -182,18 +224,18 @@ def fig_braking(runs: Sequence[RunData], title: str | None = None) -> Figure:
             m = run.metrics
             mass = run.config.vehicle.mass_kg
             r_w = run.config.vehicle.wheel_radius_m
-            ax[0].plot(run.t, run.speed, color=c, lw=1.6, label=run.label)
+            _plot(ax[0], run.t, run.speed, color=c, lw=1.6, label=run.label)
             if m.get("stopping_time_s") is not None:
                 t_stop = run.onset_s + m["stopping_time_s"]
                 ax[0].plot([t_stop], [0.0], "o", color=c, ms=6,
                            label=f"stop at {t_stop:.2f} s ({m['stopping_time_s']:.2f} s after onset)")
-            ax[1].plot(run.t, -run.a["ax_mps2"], color=c, lw=1.2, label=run.label)
+            _plot(ax[1], run.t, -run.a["ax_mps2"], color=c, lw=1.2, label=run.label)
             if m.get("mean_decel_mps2") is not None:
                 ax[1].axhline(m["mean_decel_mps2"], color=c, ls="--", lw=1.0,
                               label=f"mean {m['mean_decel_mps2']:.2f} m/s²")
-            ax[2].plot(run.t, -mass * run.a["ax_mps2"], color=c, lw=1.4,
+            _plot(ax[2], run.t, -mass * run.a["ax_mps2"], color=c, lw=1.4,
                        label=f"{run.label}: tyre force m·(−$a_x$)")
-            ax[2].plot(run.t, run.wheels("torque_applied_nm").sum(axis=1) / r_w, color=c, lw=0.9,
+            _plot(ax[2], run.t, run.wheels("torque_applied_nm").sum(axis=1) / r_w, color=c, lw=0.9,
                        ls="--", alpha=0.8, label=f"{run.label}: Σ brake torque / $r_w$")
         _label_time_panels(ax, runs, [("speed [m/s]", "speed"), ("deceleration −$a_x$ [m/s²]", "deceleration"),
                                       ("braking force [N]", "braking force (all four wheels)")])
@@ -236,8 +278,8 @@ def fig_suspension(run: RunData, which: str = "sprung", title: str | None = None
                        "unsprung_front_displacement", "#d62728"),
                       ("rear unsprung mass", "susp_zurd_mps", "susp_zur_m", None, None, "#9467bd")]
         for label, vcol, zcol, vkey, zkey, c in series:
-            ax[0].plot(t, a[vcol], color=c, lw=1.4, label=label)
-            ax[1].plot(t, a[zcol] * 1000.0, color=c, lw=1.4, label=label)
+            _plot(ax[0], t, a[vcol], color=c, lw=1.4, label=label)
+            _plot(ax[1], t, a[zcol] * 1000.0, color=c, lw=1.4, label=label)
             if hit is not None and vkey in susp:
                 vm = susp[vkey]
                 peak = vm.get("peak_mps", 0.0)
@@ -289,12 +331,14 @@ def fig_steering(runs: Sequence[RunData], title: str | None = None) -> Figure:
             driver = run.a["steer_driver_rad"]
             road = driver + corr
             peak, tp = steering_peak(run)
-            ax[0].plot(run.t, corr, color=c, lw=1.5, label=run.label)
+            _plot(ax[0], run.t, corr, color=c, lw=1.5, label=run.label)
             if peak != 0.0:
                 ax[0].plot([tp], [peak], "o", color=c, ms=6, label=f"peak {peak:.3f} rad at {tp:.2f} s")
-            ax[1].plot(run.t, road, color=c, lw=1.5, label=f"{run.label}: road-wheel angle")
-            ax[1].plot(run.t, driver, color=c, lw=1.0, ls="--", label=f"{run.label}: driver's angle")
-            ax[2].plot(run.t, road * ratio, color=c, lw=1.5, label=f"{run.label} (i_s = {ratio:g})")
+            _plot(ax[1], run.t, road, color=c, lw=1.5, label=f"{run.label}: road-wheel angle")
+            _plot(ax[1], run.t, driver, color=c, lw=1.0, ls="--",
+                  label=f"{run.label}: driver's angle")
+            _plot(ax[2], run.t, road * ratio, color=c, lw=1.5,
+                  label=f"{run.label} (i_s = {ratio:g})")
             if peak != 0.0:
                 k = int(np.argmax(np.abs(corr)))
                 ax[2].plot([tp], [road[k] * ratio], "o", color=c, ms=6,
@@ -324,9 +368,10 @@ def fig_slip(run: RunData, title: str | None = None) -> Figure:
         fig = new_figure(11, 7.5)
         axes = fig.subplots(2, 2, sharex=True, sharey=True).ravel()
         for i, ax in enumerate(axes):
-            ax.plot(run.t, slip_true[:, i], color="#1f77b4", lw=1.3, label="slip (true)")
-            ax.plot(run.t, slip_est[:, i], color="#ff7f0e", lw=0.9, alpha=0.8, label="slip (controller's estimate)")
-            ax.plot(run.t, target[:, i], color="k", lw=1.1, ls="--", label="target")
+            _plot(ax, run.t, slip_true[:, i], color="#1f77b4", lw=1.3, label="slip (true)")
+            _plot(ax, run.t, slip_est[:, i], color="#ff7f0e", lw=0.9, alpha=0.8,
+                  label="slip (controller's estimate)")
+            _plot(ax, run.t, target[:, i], color="k", lw=1.1, ls="--", label="target")
             _onset_line(ax, run, colour="0.5", label=False)
             extra = f", RMS error {rms[i]:.4f}" if rms[i] is not None else ""
             ax.set_title(f"{WHEEL_NAMES[i]}{extra}")
@@ -347,9 +392,9 @@ def fig_torque(run: RunData, title: str | None = None) -> Figure:
         fig = new_figure(11, 7.5)
         axes = fig.subplots(2, 2, sharex=True, sharey=True).ravel()
         for i, ax in enumerate(axes):
-            ax.plot(run.t, req[:, i], color="0.5", lw=1.2, ls="--", label="driver's request")
-            ax.plot(run.t, cmd[:, i], color="#ff7f0e", lw=0.9, alpha=0.85, label="commanded")
-            ax.plot(run.t, app[:, i], color="#1f77b4", lw=1.3, label="applied (actuator)")
+            _plot(ax, run.t, req[:, i], color="0.5", lw=1.2, ls="--", label="driver's request")
+            _plot(ax, run.t, cmd[:, i], color="#ff7f0e", lw=0.9, alpha=0.85, label="commanded")
+            _plot(ax, run.t, app[:, i], color="#1f77b4", lw=1.3, label="applied (actuator)")
             ax.set_title(WHEEL_NAMES[i])
             if i % 2 == 0:
                 ax.set_ylabel("brake torque [N m]")
@@ -411,19 +456,19 @@ def fig_path(runs: Sequence[RunData], title: str | None = None) -> Figure:
             x, y = run.a["x_m"], run.a["y_m"]
             dev = run.metrics.get("path_deviation_m")
             extra = f" (path deviation {dev:.2f} m)" if dev is not None else ""
-            ax[0].plot(x, y, color=c, lw=1.6, label=run.label + extra)
+            _plot(ax[0], x, y, color=c, lw=1.6, label=run.label + extra)
             ax[0].plot([x[-1]], [y[-1]], "s", color=c, ms=6)
             path = intended_path(run)
             if path is not None:
                 i0 = run.onset_index
                 ax[0].plot([x[i0]], [y[i0]], "o", color=c, ms=5)
                 if not drawn_intended:
-                    ax[0].plot(path[:, 0], path[:, 1], color="k", lw=1.1, ls="--",
+                    _plot(ax[0], path[:, 0], path[:, 1], color="k", lw=1.1, ls="--",
                                label="driver's intended path (from brake onset)")
                     drawn_intended = True
                 travelled = run.distance()[i0:] - run.distance()[i0]
                 xy = np.stack([x, y], axis=1)[i0:]
-                ax[1].plot(travelled, _deviation(xy, path), color=c, lw=1.4, label=run.label)
+                _plot(ax[1], travelled, _deviation(xy, path), color=c, lw=1.4, label=run.label)
         if not drawn_intended:
             _note(ax[1], "no braking in this run: no intended path to compare against")
         span_x = np.ptp(np.concatenate([r.a["x_m"] for r in runs])) if runs else 1.0
