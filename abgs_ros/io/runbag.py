@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..ros import cdr
+from ..ros.transport import cdr
 from ..sim.timeseries import COLUMNS, TimeSeries
 from .bag import BagWriter, qos_profiles_yaml
 
