@@ -1,4 +1,4 @@
-"""The ``abgs`` command (DESIGN.md section 5).
+"""The ``abgs`` command (docs/design.md section 5).
 
 Every failure ends with one line ``abgs: error: ...`` on stderr and a non-zero exit
 status: 2 for bad input (unknown scenario, bad parameter, malformed YAML), 1 for a

@@ -5,7 +5,7 @@
 runs the needed scenarios in-process (default configuration), draws
 ``OUT/figures/*.png`` and writes ``OUT/paper-reproduction.md``: for every number the
 paper states, the paper's value, ours, the physical limit where one exists and why
-they differ (MODEL.md section 9).  Every number in the document is computed here
+they differ (docs/model.md section 9).  Every number in the document is computed here
 from the runs, the configuration or the paper's own values (``PAPER``); nothing is
 typed in by hand.  Takes well under a minute on two cores.
 """
@@ -260,7 +260,7 @@ def build(out: Path, jobs: int, keep: Path | None, say=print) -> Path:
     w("")
     w("Paper: *An Antilock Braking-Guided Steering Mathematical Modelling with Integrated Automatic "
       "Control in Vehicles and Its Evaluation* (IJIE 17(5), 2025). Where our numbers differ, the "
-      "model follows MODEL.md, which corrects the paper's equations (listed at the end).")
+      "model follows docs/model.md, which corrects the paper's equations (listed at the end).")
     w("")
     w("Brake onset is at t = "
       f"{config.scenario('straight_dry').brake_onset_s:g} s in every braking scenario (full request "
@@ -363,7 +363,8 @@ def build(out: Path, jobs: int, keep: Path | None, say=print) -> Path:
       f"(Table 1), {f(v0 / md10b['ideal_stopping_time_s'])} m/s² (μ {P['table4_mu_wet']}) | the paper's number fits "
       f"μ = {P['table4_mu_wet']} (g × {P['table4_mu_wet']} = {f(g * PAPER['table4_mu_wet'])} m/s²), ours with that curve is {f(md10b['mean_decel_mps2'])} m/s² |")
     susp_why = ("the paper gives no suspension parameters and no road input; ours are assumed "
-                f"(MODEL.md section 1) with a {f(1000 * step_m, 0)} mm road step, standard vertical half-car")
+                f"(docs/model.md section 1) with a {f(1000 * step_m, 0)} mm road step, "
+                "standard vertical half-car")
     w(f"| Fig. 11, sprung velocity: settling time | {PAPER_TEXT['fig11_vel_settle_s']} s | "
       f"{f(sv.get('settling_time_s'), 3)} s (2 % of peak) | - | {susp_why} |")
     w(f"| Fig. 11, sprung velocity: overshoot | {PAPER_TEXT['fig11_vel_overshoot']} | peak {f(sv.get('peak_mps'), 3)} m/s | - | "
@@ -423,7 +424,7 @@ def build(out: Path, jobs: int, keep: Path | None, say=print) -> Path:
     # --------------------------------------------------------- the paper's errors
     w("## Why the numbers differ: where the paper is wrong or silent")
     w("")
-    w("From MODEL.md section 9, in plain words:")
+    w("From docs/model.md section 9, in plain words:")
     w("")
     w(f"- **Wheel spin (Eq. 22/24).** The paper divides the brake torque by a mass (m_uf) to get the "
       f"wheel's angular acceleration. Torque spins a wheel against its moment of inertia, here "
@@ -469,7 +470,7 @@ def build(out: Path, jobs: int, keep: Path | None, say=print) -> Path:
       f"{config.suspension.damping_front_nspm / 1000:g}/{config.suspension.damping_rear_nspm / 1000:g} kN s/m), "
       f"tyre stiffness, cornering stiffness, the steering ratio ({ratio:g}) and the brake actuator "
       f"(τ = {config.actuator.time_constant_s:g} s, {config.actuator.rate_limit_nmps / 1000:g} kN m/s) are "
-      "not in the paper; ours are the assumed values of MODEL.md section 1, all in `config/`. The "
+      "not in the paper; ours are the assumed values of docs/model.md section 1, in `config/`. The "
       "suspension figures (11, 12) depend on them entirely, which is why their numbers differ most.")
     w(f"- **Locked wheels on a wet road.** The Table 1 curves have nearly the same sliding friction "
       f"(μ(1, 0) = {f(dry.mu(1.0, 0.0), 3)} dry, {f(wet.mu(1.0, 0.0), 3)} wet), so without ABS the wet stop "

@@ -1,4 +1,4 @@
-# Controller gains and limits (MODEL.md section 7; control/slip.py, steering.py,
+# Controller gains and limits (docs/model.md section 7; control/slip.py, steering.py,
 # estimator.py, tuning.py).  Slip gains are per unit slip.
 /**:
   ros__parameters:

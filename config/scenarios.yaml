@@ -1,4 +1,4 @@
-# Scenarios (MODEL.md section 8).  The driver ramps the full request in over
+# Scenarios (docs/model.md section 8.1).  The driver ramps the full request in over
 # brake_ramp_s from brake_onset_s; turn_radius_m > 0 holds the wheel for a steady
 # left turn of that radius from t = 0 (the run starts in the steady state).
 /**:

@@ -1,4 +1,4 @@
-# Vehicle, tyre, suspension, actuator and integrator settings (MODEL.md sections 1-6).
+# Vehicle, tyre, suspension, actuator and integrator settings (docs/model.md sections 1-6).
 # ROS 2 parameter-file form: `/**` applies to every node of the graph.
 /**:
   ros__parameters:

@@ -1,4 +1,4 @@
-"""Physical limits and the controllers against them (MODEL.md section 8)."""
+"""Physical limits and the controllers against them (docs/model.md section 8)."""
 import numpy as np
 import pytest
 from scipy.integrate import quad
@@ -48,7 +48,7 @@ def test_ideal_stop_against_scipy_quadrature(config):
 
 
 def test_locked_wheel_reference():
-    # locked wheels on the Table 1 dry curve from full torque: MODEL.md's 115 m, 8.05 s
+    # locked wheels, Table 1 dry curve, full torque: 115 m, 8.05 s (docs/model.md section 8.2)
     c1, c2, c3, c4 = 1.029, 17.16, 0.523, 0.035
     mu = lambda v: (c1 * (1 - np.exp(-c2)) - c3) * np.exp(-c4 * v)  # noqa: E731
     distance, _ = quad(lambda v: v / (9.81 * mu(v)), 0, 25)

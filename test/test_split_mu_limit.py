@@ -2,7 +2,7 @@
 of the plant's own tyre and load equations (scipy SLSQP), the reference for
 ``split_mu`` / ``integrated``.
 
-The oracle (MODEL.md section 8) puts each side at its own friction limit and ignores
+The oracle (docs/model.md section 8.3) puts each side at its own friction limit and ignores
 that the yaw moment of the unequal braking forces must be held.  Holding it takes a
 lateral force couple between the dry front and rear tyres (front steered towards the
 ice, the body at a sideslip angle), and on the friction circle that lateral force costs

@@ -1,4 +1,4 @@
-"""Tyre model against MODEL.md sections 2-3: closed forms, limits, continuity.
+"""Tyre model against docs/model.md sections 2-3: closed forms, limits, continuity.
 
 The combined-slip tests drive the plant's own force computation
 (``VehicleModel.derivative`` with ``out_forces``), the code that runs in a simulation."""

@@ -1,4 +1,4 @@
-"""The four controller modes of MODEL.md section 7."""
+"""The four controller modes of docs/model.md section 7.1."""
 from __future__ import annotations
 
 from dataclasses import dataclass

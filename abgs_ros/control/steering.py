@@ -1,4 +1,4 @@
-"""Steering correction: yaw-rate PID, course hold and a split-mu feed-forward (MODEL.md section 7).
+"""Steering correction (docs/model.md section 7.9): yaw-rate PID, course hold, split-mu feed-forward
 
 Reference yaw rate, the driver's intent, bounded by what friction allows::
 
@@ -22,7 +22,7 @@ the yaw moment of unequal braking, from the commanded torques (F_x,i ~ T_i / r_w
 
 is balanced in the steady state when the front axle gives -M_b / L of lateral force.
 A braked tyre's lateral stiffness is not its free-rolling one: with the combined-slip
-model (MODEL.md section 3) F_y / F_x = k_y s_y / s_x, so at small slip angle its
+model (docs/model.md section 3) F_y / F_x = k_y s_y / s_x, so at small slip angle its
 cornering stiffness is about k_y F_x / lambda = k_y T / (r_w lambda), from the slip
 estimate and the torque the steering controller receives; it is capped by the
 free-rolling ``front_cornering_stiffness_npr`` per tyre.  So

@@ -9,7 +9,7 @@ tau_b, rate limit, saturation) are the plant's own equations
 plant's own method and substeps, and the controller is sampled with the lockstep
 period h and a zero-order hold, as in a run.
 
-Around the operating slip lambda_0 the loop is (MODEL.md section 7)::
+Around the operating slip lambda_0 the loop is (docs/model.md section 7.7)::
 
     lambda' = b (T - mu(lambda, v) F_z r_w),   b = r_w / (I_w v)
     T'      = (T_cmd - T) / tau_b

@@ -1,7 +1,7 @@
 """A graph run's bag written from an in-process time series, without the node graph.
 
 :func:`write_run_bag` lays out a bag exactly as the recorder node does (the twelve
-per-step topics of ``ros/contract.py``, one message per step with log time
+per-step topics of ``ros/transport/contract.py``, one message per step with log time
 ``k * control_period``, then ``/diagnostics/run_status`` "finished" and the custom
 metadata), encoding each row of a :class:`~abgs_ros.sim.timeseries.TimeSeries` back
 into the messages the plant and the controllers would have published.  Reading it

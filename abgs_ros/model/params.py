@@ -4,7 +4,7 @@ Every number the simulator uses comes from ``config/*.yaml`` (ROS 2 parameter-fi
 form, ``/**: ros__parameters: ...``), so the same files feed the in-process engine
 and the nodes.  This module holds only the *schema*: for every key its type, its
 allowed range or choices, its unit and a description.  Defaults live in the YAML,
-never here (MODEL.md section 1: "every assumed value is a default in config/").
+never here (docs/model.md section 1: every number is data in config/).
 
 Validation happens once, in :func:`load_config`; a bad value raises
 :class:`ConfigError` naming the key and what is allowed.
@@ -160,7 +160,7 @@ FIXED_SPECS: tuple[ParamSpec, ...] = (
     _f("vehicle.steering_ratio", "-", "steering-wheel angle / road-wheel angle i_s", 0.0, 100.0, positive=True),
     _f("vehicle.drag_coefficient_ns2pm2", "N s^2/m^2", "aerodynamic drag F = c v^2 (paper: 0)", 0.0, 10.0),
     _f("vehicle.rolling_resistance", "-", "rolling resistance coefficient f_r (paper: 0)", 0.0, 0.1),
-    _s("tyre.lateral_model", "combined-slip Burckhardt (MODEL.md 3) or the paper's linear Eq. 4",
+    _s("tyre.lateral_model", "combined slip (docs/model.md section 3) or the paper's linear Eq. 4",
        ("combined", "linear")),
     _f("tyre.lateral_force_factor", "-", "k_y, lateral share of the combined-slip force", 0.0, 1.0, positive=True),
     _f("tyre.cornering_stiffness_front_npr", "N/rad", "C_af per tyre, linear model (Eq. 4)", 0.0, 1e7, positive=True),

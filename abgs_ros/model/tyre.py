@@ -5,7 +5,7 @@ Burckhardt (Eq. 26, Table 1)::
     mu(s, v) = k [C1 (1 - exp(-C2 s)) - C3 s] exp(-C4 s v)
 
 with ``k = 1`` or, for ``scale_to_peak``, the factor that puts the peak at v = 0 on a
-given value.  Combined slip (MODEL.md section 3, the resultant-slip form of Kiencke
+given value.  Combined slip (docs/model.md section 3, the resultant-slip form of Kiencke
 and Nielsen)::
 
     s_x = (v_wx - omega r_w) / max(v_w, v_eps),   s_y = v_wy / max(v_w, v_eps)

@@ -1,4 +1,4 @@
-"""Physical limits of a straight stop (MODEL.md section 8): the ideal stop and the oracle.
+"""Physical limits of a straight stop (docs/model.md section 8): the ideal stop and the oracle.
 
 Ideal: every wheel at lambda*(v) from brake onset, so the deceleration is
 g mu_max(v) whatever the load transfer::
@@ -10,10 +10,10 @@ request and the actuator's fastest torque rise allow::
 
     decel(t) = min(g mu_max(v, x), sum_i T_i(t) / (r_w m))
 
-where T_i(t) is the actuator (MODEL.md section 6: first-order lag tau_b, rate limit
+where T_i(t) is the actuator (docs/model.md section 6: first-order lag tau_b, rate limit
 dT_max, saturation) driven by the request itself.  ABS only ever releases (a command
 never exceeds the request), and the actuator's response is monotone in its command,
-so no controller gets more torque than this at any instant.  MODEL.md section 8 writes
+so no controller gets more torque than this at any instant.  One could write
 the bound as min(request_i(t), rate-limited torque_i(t)); that leaves out the lag, which
 costs 0.4-1.1 % of the distance here (straight_dry: 40.73 m without it, 41.16 m with it)
 and which no controller can beat: the oracle is meant to be what a perfect controller

@@ -1,7 +1,7 @@
 """The plant side of the lockstep: scenario driver + vehicle model, one control step at a time.
 
 Both engines drive exactly this object: the in-process engine calls it directly, the
-plant node calls it between messages.  Per step k (DESIGN.md section 3):
+plant node calls it between messages.  Per step k (docs/design.md section 3):
 ``sensors()`` gives what is published at t_k, ``advance(commands)`` integrates to t_(k+1).
 """
 from __future__ import annotations

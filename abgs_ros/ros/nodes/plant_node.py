@@ -13,7 +13,7 @@ import statistics
 import sys
 import time
 
-from ...errors import Interrupted
+from ...errors import Interrupted, RunFailed
 from ...sim.plant import PlantSession
 from ..transport import contract as c
 from ..transport.handshake import RunOffer, check_alone, check_inputs
@@ -134,6 +134,15 @@ class Plant:
                                                   "reason": str(exc), "steps": self.session.step_index}))
             deliver_all([self.status_pub], 1.0)
             raise
+        except RuntimeError as exc:
+            if "publish" not in str(exc):
+                raise
+            # a reliable keep-last writer blocks, then fails, when a reader has not
+            # acknowledged its oldest sample: that reader is a full history behind
+            raise RunFailed(
+                f"cannot publish at step {self.session.step_index}: a subscriber fell "
+                f"{c.LOCKSTEP_HISTORY_DEPTH} messages behind (an overloaded machine or a "
+                f"stalled node): {exc}") from None
 
     def _loop(self) -> int:
         session = self.session

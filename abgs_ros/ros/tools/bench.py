@@ -1,4 +1,4 @@
-"""``abgs bench``: performance figures from one run on this machine (DESIGN.md section 8).
+"""``abgs bench``: performance figures from one run on this machine (docs/design.md section 8).
 
 Measures, one after the other so they do not compete for the cores: the raw rclpy
 round trip between two processes (ping-pong with a reused wait set, as the nodes

@@ -1,4 +1,4 @@
-"""The topic contract (DESIGN.md section 2) in one place: names, types, QoS, who publishes.
+"""The topic contract (docs/design.md section 2) in one place: names, types, QoS, who publishes.
 
 Names are relative (a namespace moves the whole graph), except ``/clock``.  Every
 per-step topic carries exactly one message per control step; counting messages, not

@@ -4,7 +4,7 @@ Everything here is plain ``os``/``sys``; importing this module does not import
 rclpy, so it can run before ``rclpy.init()`` (the discovery range is read then).
 
 * :func:`ensure_localhost_discovery` sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``
-  unless the user chose a discovery setup of their own (DESIGN.md section 7).
+  unless the user chose a discovery setup of their own (docs/design.md section 7).
 * :func:`node_environment` builds the environment for a child node process
   (start it with :func:`node_command`, i.e. this interpreter, ``sys.executable``).
 * ``python -m abgs_ros.ros.transport.env lo-up`` brings the loopback interface up, for a
