@@ -140,7 +140,10 @@ def test_a_stray_node_cannot_join_a_new_run(spawn, ros_domain, tmp_path):
     time.sleep(3.0)
     run = abgs_run(spawn, ros_domain, "straight_dry", "abs", tmp_path / "run", "--namespace", "/")
     status, _, err = finish(run, 60)
-    assert status == 1 and "/slip_controller" in err and "Traceback" not in err, err
+    # refused by the new slip controller (its name is taken) or by a node that sees two
+    # publishers on brake_torque, whichever looks first
+    assert status == 1 and "Traceback" not in err, err
+    assert "/slip_controller" in err or "brake_torque has 2" in err, err
     assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / "run" / "metrics.json").exists()
     assert stray.poll() is None or stray.returncode != 0

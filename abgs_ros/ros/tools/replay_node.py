@@ -53,7 +53,7 @@ def replay(node, bag: str, rate: float, loop: bool, topics: list[str] | None, lo
     from rclpy.duration import Duration
     from rclpy.qos import HistoryPolicy, ReliabilityPolicy
 
-    from . import cdr
+    from ..transport import cdr
 
     reader = BagReader(bag)
     info = reader.topics()
