@@ -17,9 +17,29 @@ from . import shutdown
 from .cliargs import Parser, name_list, number
 from .errors import AbgsError, BadInput, Interrupted, RunFailed, io_error
 from .exit_status import FAILED, INTERRUPTED
-from .jit import ensure_compiled
-from .model.params import MODES, ConfigError, load_config, parse_override
-from .outputs import check_writable_dir, write_atomic, write_text_atomic
+
+# numba, numpy and the configuration load lazily (in the commands): the stop signals'
+# handlers are then in place before the slow imports, not after them
+MODES = ("none", "abs", "steer", "integrated")  # model/params.py MODES (test_cli checks)
+
+
+def ensure_compiled(say) -> None:
+    from .jit import ensure_compiled as compile_kernels
+
+    compile_kernels(say)
+
+
+def load_config(*args, **kwargs):
+    from .model.params import load_config as load
+
+    return load(*args, **kwargs)
+
+
+def parse_override(text: str):
+    from .model.params import parse_override as parse
+
+    return parse(text)
+from .outputs import DirectoryLock, check_writable_dir, write_text_atomic
 
 
 
@@ -77,10 +97,18 @@ def summary_line(m: dict) -> str:
 
 def run_one(config, scenario: str, mode: str, engine: str, out: Path | None, progress=None,
             write_series: bool = True, namespace: str | None = None) -> dict:
-    """Run one scenario in one mode; write metrics.json (and the series or bag) to ``out``."""
-    from .sim.metrics import compute_metrics
+    """Run one scenario in one mode; write metrics.json (and the series or bag) to ``out``,
+    which no other run may use meanwhile (outputs.DirectoryLock)."""
+    import contextlib
 
     config.scenario(scenario)  # validates the name before anything starts
+    with DirectoryLock(out, "run") if out is not None else contextlib.nullcontext():
+        return _run_one(config, scenario, mode, engine, out, progress, write_series, namespace)
+
+
+def _run_one(config, scenario, mode, engine, out, progress, write_series, namespace) -> dict:
+    from .sim.metrics import compute_metrics
+
     # here, once: the graph's nodes and compare's workers then load them from the cache
     ensure_compiled(lambda text: print(text, file=sys.stderr, flush=True))
     if engine == "graph":
@@ -110,7 +138,7 @@ def run_one(config, scenario: str, mode: str, engine: str, out: Path | None, pro
         except OSError as exc:
             raise io_error(exc, "create") from None
         if write_series:
-            write_atomic(out / "timeseries.csv", result.series.write_csv)
+            result.series.write_csv(out / "timeseries.csv")
         params = parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
         write_text_atomic(out / "parameters.yaml", yaml.safe_dump(params, sort_keys=False))
         # last: a metrics.json says the directory is complete
@@ -123,6 +151,10 @@ def cmd_run(args) -> int:
     config = _config(args)
     config.scenario(args.scenario)
     out = Path(args.out) if args.out else _default_out(args.scenario, args.mode, args.engine)
+    if args.engine == "graph" and args.namespace is not None:
+        from .ros.tools.launcher import check_namespace
+
+        check_namespace(args.namespace)
     check_writable_dir(out)  # before the run: a bad --out wastes no simulation
     progress = _progress_printer(f"{args.scenario}/{args.mode}")
     metrics = run_one(config, args.scenario, args.mode, args.engine, out, progress,
@@ -153,6 +185,8 @@ def _compare_job(job):
     try:
         config = load_config(files, overrides)
         return run_one(config, scenario, mode, engine, out, write_series=engine == "inprocess")
+    except Interrupted:
+        raise  # the command's to report, not this run's
     except AbgsError as exc:
         return {"error": str(exc), "exit_status": exc.exit_status, "scenario": scenario, "mode": mode}
 
@@ -172,6 +206,10 @@ def _compare_results(jobs: list, workers: int):
     finally:
         pool.terminate()
         pool.join()
+        # a worker killed mid-write leaves its temporary file (outputs.temporary_name)
+        for job in jobs:
+            for temp in Path(job[5]).glob(".*.tmp-*"):
+                temp.unlink(missing_ok=True)
 
 
 COMPARE_COLUMNS = (
@@ -200,11 +238,11 @@ def cmd_compare(args) -> int:
     modes = list(dict.fromkeys(args.modes)) if args.modes else list(MODES)
     for name in scenarios:
         if name not in config.scenarios:
-            raise ConfigError("--scenarios", f"unknown scenario {name!r}; allowed: "
+            raise BadInput("--scenarios: " + f"unknown scenario {name!r}; allowed: "
                               + ", ".join(sorted(config.scenarios)))
     for mode in modes:
         if mode not in MODES:
-            raise ConfigError("--modes", f"unknown mode {mode!r}; allowed: {', '.join(MODES)}")
+            raise BadInput(f"--modes: unknown mode {mode!r}; allowed: {', '.join(MODES)}")
     out = Path(args.out) if args.out else Path("runs") / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
     check_writable_dir(out)
     files = [Path(f) for f in args.params_file] if args.params_file else None
@@ -310,11 +348,12 @@ FORWARDED = {
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    shutdown.install("abgs", defer=True)  # a signal while parsing is raised below
     parser = build_parser()
     forwarded = FORWARDED.get(argv[0]) if argv else None
-    args = None if forwarded else parser.parse_args(argv)
-    shutdown.install("abgs")
     try:
+        args = None if forwarded else parser.parse_args(argv)
+        shutdown.install("abgs")
         if forwarded:
             return int(_forward(forwarded[0], argv[1:]) or 0)
         return int(args.func(args) or 0)

@@ -94,3 +94,41 @@ def check_writable_file(path: Path) -> None:
         raise io_error(_naming(exc, path), "write") from None
     if is_dir:
         raise RunFailed(f"cannot write {path}: Is a directory")
+
+
+class DirectoryLock:
+    """An output directory held by one run: ``with DirectoryLock(out, "run"):``.
+
+    An exclusive ``flock`` on ``out/.abgs-<role>.lock`` (the file stays; the lock dies
+    with its process, so a killed run never leaves the directory locked).  A second
+    run writing into the same directory would mix two runs' files, each looking
+    whole: it is refused at once instead, naming the directory and the holder."""
+
+    def __init__(self, directory: Path, role: str):
+        self.path = Path(directory) / f".abgs-{role}.lock"
+        self._fd: int | None = None
+
+    def __enter__(self) -> DirectoryLock:
+        import fcntl
+
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise io_error(exc, "lock") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 32).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise RunFailed(f"{self.path.parent} is in use by another run (pid {holder}): "
+                            "give each run its own --out") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._fd = fd
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # releases the flock
+            self._fd = None

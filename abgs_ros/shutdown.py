@@ -9,39 +9,68 @@ so no node outlives the command that started it.
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import os
 import signal
 import sys
+from typing import Any
 
 from .errors import Interrupted
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 _PR_SET_PDEATHSIG = 1
 
-_state = {"first": None, "label": ""}
+_state: dict[str, Any] = {"first": None, "label": "", "defer": 0, "pending": False,
+                          "saved": None}
 
 
 def _handler(signum, _frame):
-    if _state["first"] is None:
-        _state["first"] = signum
-        raise Interrupted(signum)
-    # already stopping: the clean-up under way is bounded, let it finish quietly
+    if _state["first"] is not None:
+        return  # already stopping: the clean-up under way is bounded, let it finish quietly
+    _state["first"] = signum
+    if _state["defer"]:
+        _state["pending"] = True  # raised when the critical section ends
+        return
+    raise Interrupted(signum)
 
 
-def install(label: str = "abgs") -> None:
-    """Raise Interrupted on the first stop signal, ignore the rest (main thread only)."""
-    _state["first"] = None
-    _state["label"] = label
+def install(label: str = "abgs", defer: bool = False) -> None:
+    """Raise Interrupted on the first stop signal, ignore the rest (main thread only).
+
+    With ``defer`` the first signal is only noted until a later ``install()`` (used
+    while a program imports, where an exception would surface as a traceback); a
+    signal noted then is raised by that ``install()``."""
+    noted = _state["first"] if _state["defer"] and _state["pending"] else None
+    _state.update(first=None, label=label, defer=1 if defer else 0, pending=False)
+    if _state["saved"] is None:  # what restore() puts back (pytest's own, for one)
+        _state["saved"] = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
     for sig in STOP_SIGNALS:
         signal.signal(sig, _handler)
+    if noted is not None and not defer:
+        _state["first"] = noted
+        raise Interrupted(noted)
+
+
+@contextlib.contextmanager
+def deferred():
+    """A critical section (a bag chunk being written): a stop signal that arrives
+    inside it is raised when it ends, never in the middle."""
+    _state["defer"] += 1
+    try:
+        yield
+    finally:
+        _state["defer"] -= 1
+        if not _state["defer"] and _state["pending"]:
+            _state["pending"] = False
+            raise Interrupted(_state["first"])
 
 
 def ignore_further() -> None:
     """From now on every stop signal is ignored (the shutdown is under way)."""
     if _state["first"] is None:
-        _state["first"] = signal.SIGINT
+        _state["first"] = int(signal.SIGINT)
     for sig in STOP_SIGNALS:
         signal.signal(sig, _handler)
 
@@ -52,8 +81,12 @@ def received() -> int | None:
 
 
 def restore() -> None:
+    """Put back the handlers that were there before the first :func:`install`."""
+    saved = _state["saved"] or {}
     for sig in STOP_SIGNALS:
-        signal.signal(sig, signal.SIG_DFL)
+        previous = saved.get(sig)
+        signal.signal(sig, previous if previous is not None else signal.SIG_DFL)
+    _state.update(saved=None, defer=0, pending=False)
 
 
 def die_with_parent(sig: int = signal.SIGTERM) -> None:

@@ -88,3 +88,11 @@ def test_scenarios_lists_every_scenario(capsys):
     for name in ("straight_dry", "straight_wet", "straight_dry_mu08", "straight_wet_mu04", "brake_in_turn_dry",
                  "brake_in_turn_wet", "split_mu", "mu_jump", "bump"):
         assert name in out
+
+
+def test_the_cli_knows_the_modes_without_loading_the_model():
+    """cli.py keeps its imports light (signal handlers first); its MODES must be the model's."""
+    from abgs_ros import cli
+    from abgs_ros.model.params import MODES
+
+    assert cli.MODES == MODES

@@ -147,3 +147,83 @@ def test_a_stray_node_cannot_join_a_new_run(spawn, ros_domain, tmp_path):
     assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / "run" / "metrics.json").exists()
     assert stray.poll() is None or stray.returncode != 0
+
+
+def test_two_runs_into_one_directory_refuse(spawn, ros_domain, tmp_path):
+    """The second run into a directory in use is refused at once, whatever its engine."""
+    out = tmp_path / "same"
+    first = abgs_run(spawn, ros_domain, "split_mu", "integrated", out)
+    deadline = time.monotonic() + 60
+    while not list(out.glob("*.mcap")) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    for engine in ("graph", "inprocess"):
+        cmd = python_cmd("-m", "abgs_ros.cli", "run", "--engine", engine, "--scenario",
+                         "straight_dry", "--out", out)
+        second = spawn(cmd, env=ros_domain)
+        status, _, err = finish(second, 60)
+        assert status == 1 and "in use by another run" in err, err
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    status, _, err = finish(first)
+    assert status == 0, err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert physics(metrics) == physics(reference("split_mu", "integrated"))
+    assert not (out / "timeseries.csv").exists()
+
+
+def pid_of(module: str, parent: int) -> int:
+    """The pid of the node process running ``module`` under the launcher ``parent``."""
+    from pathlib import Path
+
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                cmdline = (entry / "cmdline").read_bytes().split(b"\0")
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            ppid = int(stat[stat.rindex(")") + 2:].split()[1])
+            if ppid == parent and module.encode() in cmdline:
+                return int(entry.name)
+    raise LookupError(module)
+
+
+def test_a_recorder_that_falls_behind_fails_the_run(spawn, ros_domain, tmp_path):
+    """Stopped for 3 s (3000 steps, more than the 2000 of history): the bag cannot hold
+    the run, so no metrics.json and exit status 1, never 'did not stop' with status 0."""
+    import os
+    import signal
+
+    out = tmp_path / "stalled"
+    run = abgs_run(spawn, ros_domain, "split_mu", "integrated", out)
+    deadline = time.monotonic() + 60
+    while not list(out.glob("*.mcap")) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(1.5)
+    recorder = pid_of(MODULES["recorder"], run.pid)
+    os.kill(recorder, signal.SIGSTOP)
+    time.sleep(3.0)
+    os.kill(recorder, signal.SIGCONT)
+    status, _, err = finish(run)
+    assert status == 1, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not (out / "metrics.json").exists()
+
+
+def test_a_controller_killed_during_start_up_fails_the_run_at_once(spawn, ros_domain, tmp_path):
+    import os
+    import signal
+
+    run = abgs_run(spawn, ros_domain, "straight_dry", "abs", tmp_path / "r")
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            victim = pid_of(MODULES["slip_controller"], run.pid)
+            break
+        except LookupError:
+            time.sleep(0.05)
+    time.sleep(0.3)
+    os.kill(victim, signal.SIGKILL)
+    started = time.monotonic()
+    status, _, err = finish(run, 60)
+    assert status == 1 and "slip_controller was killed by SIGKILL" in err, err
+    assert time.monotonic() - started < 15

@@ -95,6 +95,11 @@ def test_graph_run_stops_cleanly(spawn, ros_domain, tmp_path, name, signals, sta
     counts = BagReader(out).message_counts()  # closed by the recorder: readable, no damage
     assert counts["/clock"] > 200
     assert not BagReader(out).problems
+    from mcap.reader import make_reader  # an independent reader agrees
+
+    with open(next(out.glob("*.mcap")), "rb") as f:
+        seen = sum(1 for _ in make_reader(f).iter_messages())
+    assert seen == sum(counts.values())
 
 
 @pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
@@ -130,6 +135,7 @@ def test_compare_stops_its_workers(spawn, tmp_path):
     lines = stop_and_check(proc, [signal.SIGTERM], 143)
     assert lines == ["abgs: interrupted by SIGTERM"]
     assert not (tmp_path / "cmp" / "compare.md").exists()
+    assert not list((tmp_path / "cmp").glob("*/.*.tmp-*"))  # no temporary file left
 
 
 def clock_bag(path: Path, seconds: int) -> Path:

@@ -124,21 +124,21 @@ class TimeSeries:
         return self.columns()[j:j + 4].T.copy()
 
     def write_csv(self, path: Path) -> None:
-        """Write the CSV under a temporary name, then rename: never a partial file."""
-        path = Path(path)
-        tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+        """Write the CSV whole or not at all (outputs.write_atomic: a temporary name,
+        fsync, rename); an OSError becomes a RunFailed naming ``path``."""
+        from ..outputs import write_atomic
+
         data = self.columns()
-        try:
-            with open(tmp, "w", newline="") as fh:
+
+        def write(temp: Path) -> None:
+            with open(temp, "w", newline="") as fh:
                 writer = csv.writer(fh)
                 writer.writerow(COLUMNS)
                 for start in range(0, self._n, _BLOCK):  # Python floats one block at a time
                     for row in data[:, start:start + _BLOCK].T.tolist():
-                        writer.writerow([repr(v) for v in row])  # repr round-trips float64 exactly
-            os.replace(tmp, path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
+                        writer.writerow([repr(v) for v in row])  # repr round-trips float64
+
+        write_atomic(Path(path), write)
 
     @classmethod
     def read_csv(cls, path: Path) -> "TimeSeries":

@@ -16,7 +16,7 @@ import time
 from ...errors import Interrupted, RunFailed
 from ...sim.plant import PlantSession
 from ..transport import contract as c
-from ..transport.handshake import RunOffer, check_alone, check_inputs
+from ..transport.handshake import RunOffer, check_alone, check_inputs, check_outputs_alone
 from ..transport.lockstep import Inbox, deliver_all, publishers_matched, subscriptions_matched, wait_until
 from ...sim.schedule import ACT, SENSE
 from ..transport.messages import NS, controller_messages, decode, recorder_messages
@@ -33,7 +33,7 @@ CONTROLLERS = {i.topic: c.PRODUCERS[i.topic] for i in ACT.inputs}
 CROWD_CHECK_STEPS = 1024
 
 EXTRA_PARAMETERS = {
-    "plant.fallback_timeout_s": (1.0, "wall time a controller may take for one step before the fallback [s]"),
+    "plant.fallback_timeout_s": (2.0, "wall time a controller may take for one step before the fallback [s]"),
     "plant.startup_timeout_s": (60.0, "wall time to wait for every peer before step 0 [s]"),
     "plant.wait_for": ("slip_controller,steering_controller,recorder",
                        "nodes whose ready handshake step 0 waits for (comma-separated; '' for none)"),
@@ -91,6 +91,7 @@ class Plant:
         inputs = [n for n, who in CONTROLLERS.items() if who in self.wait_for]
 
         def all_ready() -> bool:
+            check_outputs_alone(self.node, self.pubs)  # a second plant that started late
             return (self.wait_for <= self.offer.answers() and publishers_matched(self.pubs, expected)
                     and subscriptions_matched(self.inbox, inputs))
         wait_until(all_ready, self.startup_timeout_s, "the controllers and the recorder (ready handshake)")
@@ -148,6 +149,7 @@ class Plant:
         session = self.session
         inputs = [n for n, who in CONTROLLERS.items() if who in self.wait_for]
         self.status_pub.publish(self._string({"state": "running", "steps": 0, "run_id": self.run_id}))
+        self.node.get_logger().info(f"run {self.run_id}: {c.STEPPING}")  # the launcher reads it
         clock = time.perf_counter
         started = previous = clock()
         step_wall_s = []

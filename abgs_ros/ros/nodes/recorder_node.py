@@ -15,7 +15,9 @@ from pathlib import Path
 
 from rclpy.serialization import deserialize_message
 
+from ... import shutdown
 from ...errors import Interrupted, RunFailed
+from ...outputs import DirectoryLock
 from ...outputs import write_text_atomic
 from ...io.bag import BagWriter, qos_profiles_yaml
 from ..transport import contract as c
@@ -27,7 +29,7 @@ from .node_params import declare_config
 
 EXTRA_PARAMETERS = {
     "recorder.output_dir": ("", "bag directory to write (required)"),
-    "recorder.drain_timeout_s": (5.0, "after the plant finished, wall time to wait for the last messages [s]"),
+    "recorder.drain_timeout_s": (15.0, "after the plant finished, wall time to wait for the last messages [s]"),
     "recorder.startup_timeout_s": (60.0, "wall time to wait for every publisher before giving up [s]"),
     "recorder.batch_period_s": (0.02, "the recorder takes what arrived this often, not per message [s]"),
 }
@@ -44,6 +46,9 @@ class Recorder:
 
             raise ConfigError("recorder.output_dir", "required: the bag directory to write")
         self.out = Path(out)
+        # one recorder per bag directory, held until this process ends (before the
+        # writer below truncates anything)
+        self._lock = DirectoryLock(self.out, "recorder").__enter__()
         self.drain_timeout_s = float(run["recorder.drain_timeout_s"])
         self.startup_timeout_s = float(run["recorder.startup_timeout_s"])
         self.batch_period_s = float(run["recorder.batch_period_s"])
@@ -80,7 +85,12 @@ class Recorder:
         return topic if topic.startswith("/") else "/" + topic
 
     def drain(self) -> int:
-        """Write everything received so far; returns how many messages."""
+        """Write everything received so far; returns how many messages.  A stop signal
+        waits until the batch is written: a chunk cut in half is a damaged bag."""
+        with shutdown.deferred():
+            return self._drain()
+
+    def _drain(self) -> int:
         self.inbox.poll()
         n = 0
         for topic in c.STEP_TOPICS:
@@ -141,6 +151,13 @@ class Recorder:
         except RunFailed:
             self._close_incomplete("failed")
             raise
+        except OSError as exc:  # a full disk, mostly: name the file, not only the cause
+            failure = RunFailed(f"cannot write {self.writer.mcap_path}: {exc.strerror or exc}")
+            try:
+                self.writer.close(self._custom_data("failed"))
+            except OSError:
+                pass
+            raise failure from None
         return self.finish(interrupted=False)
 
     def _close_incomplete(self, why: str) -> None:
@@ -159,14 +176,28 @@ class Recorder:
                 "abgs_mode": self.mode, "abgs_status": status,
                 "abgs_parameters_sha256": self.config.sha256()}
 
+    def _unexplained(self, missing: dict) -> dict:
+        """Missing messages no fallback accounts for (a replaced controller's topics
+        end early; anything else lost means the bag does not hold the run)."""
+        replaced = {e.get("controller") for e in self.events if e.get("kind") == "fallback"}
+        return {name: n for name, n in missing.items()
+                if c.BY_NAME[name].publisher not in replaced}
+
     def finish(self, interrupted: bool, status: str = "complete") -> int:
-        self.writer.close(self._custom_data(status))
         steps = self.status.get("steps")
         missing = {t.name: steps - self.counts[t.name] for t in c.STEP_TOPICS
                    if steps is not None and self.counts[t.name] < steps}
+        lost = {} if interrupted else self._unexplained(missing)
+        with shutdown.deferred():
+            self.writer.close(self._custom_data("incomplete" if lost else status))
         if interrupted or steps is None:
             self.node.get_logger().warning(f"bag closed before the run finished: {self.out}")
             return 0
+        if lost:
+            listing = ", ".join(f"{n} of {name}" for name, n in lost.items())
+            raise RunFailed(f"the recorder lost {sum(lost.values())} messages ({listing}) of "
+                            f"{steps} steps: it fell behind (an overloaded machine?); the bag "
+                            f"in {self.out} is incomplete and no metrics.json was written")
         from ...io.bag_series import series_from_bag
         from ...sim.metrics import compute_metrics
 

@@ -21,7 +21,9 @@ fallback, the run completes, and the caller is told (``metrics["fallbacks"]``).
 from __future__ import annotations
 
 import json
+import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -35,6 +37,7 @@ from ... import shutdown
 from ...errors import BadInput, Interrupted, RunFailed
 from ...exit_status import BAD_INPUT
 from ...model.params import Config, parameter_file
+from ..transport.contract import STEPPING
 from ..transport.env import node_environment
 
 NODES = ("recorder", "slip_controller", "steering_controller", "plant")
@@ -52,6 +55,20 @@ class GraphError(RunFailed):
 
 def new_namespace() -> str:
     return f"/abgs_{uuid.uuid4().hex[:8]}"
+
+
+_NAMESPACE = re.compile(r"/|(/[A-Za-z_][A-Za-z0-9_]*)+")
+
+
+def check_namespace(namespace: str) -> str:
+    """``namespace`` if ROS takes it as a node namespace, else BadInput (rcl would fail
+    only once the nodes start, with a lexer message)."""
+    if not _NAMESPACE.fullmatch(namespace):
+        raise BadInput(f"--namespace: {namespace!r} is not a ROS namespace: '/' or "
+                       "/name[/name...] of letters, digits and underscores, not starting "
+                       "with a digit")
+    return namespace
+
 
 
 def remappings(namespace: str) -> list[str]:
@@ -100,15 +117,27 @@ def _error_line(name: str, log: Path) -> str:
     return " | ".join(lines[-3:])
 
 
+def _stepping(logs: Path) -> bool:
+    try:
+        return STEPPING in (logs / "plant.log").read_text(errors="replace")
+    except OSError:
+        return False
+
+
 def _failure(procs: dict, logs: Path):
-    """The error a finished-too-early node stands for, or None."""
+    """The error a finished-too-early node stands for, or None.  A controller killed by a
+    signal once the run has begun is no failure: the plant's fallback takes over."""
     codes = {n: p.poll() for n, p in procs.items()}
-    bad = {n: rc for n, rc in codes.items() if rc not in (None, 0)
-           and not (n in CONTROLLER_NODES and rc < 0)}
+    bad = {n: rc for n, rc in codes.items() if rc not in (None, 0)}
+    if any(rc < 0 for n, rc in bad.items() if n in CONTROLLER_NODES) and _stepping(logs):
+        bad = {n: rc for n, rc in bad.items() if not (n in CONTROLLER_NODES and rc < 0)}
     if not bad:
         return None
-    # the root cause first: a node that refused its input, then the others
-    name = min(bad, key=lambda n: (bad[n] != BAD_INPUT, NODES.index(n)))
+    # the root cause first: a node that refused its input, one that was killed, the rest
+    name = min(bad, key=lambda n: (bad[n] != BAD_INPUT, bad[n] > 0, NODES.index(n)))
+    if bad[name] < 0:
+        return GraphError(f"{name} was killed by {signal.Signals(-bad[name]).name} "
+                          f"(logs in {logs})")
     line = _error_line(name, logs / f"{name}.log")
     if bad[name] == BAD_INPUT:
         return BadInput(f"{name}: {line}")
@@ -138,7 +167,7 @@ def run_graph(config: Config, scenario: str, mode: str, out: Path | None,
     out.mkdir(parents=True, exist_ok=True)
     for stale in ("metrics.json", "metadata.yaml", "parameters.yaml"):
         (out / stale).unlink(missing_ok=True)
-    namespace = new_namespace() if namespace is None else namespace
+    namespace = new_namespace() if namespace is None else check_namespace(namespace)
     params = parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
     params["/**"]["ros__parameters"]["recorder"] = {"output_dir": str(out.resolve())}
     logs = Path(tempfile.mkdtemp(prefix="abgs-graph-"))

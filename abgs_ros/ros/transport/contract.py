@@ -68,6 +68,10 @@ PRODUCERS = {o: stage.node for stage in sched.STAGES for o in stage.outputs}
 assert all(BY_NAME[name].publisher == node for name, node in PRODUCERS.items())
 
 
+#: what the plant logs when step 0 begins (the launcher reads it: from then on a
+#: killed controller is replaced by its fallback, before it the run cannot start)
+STEPPING = "step 0 begins"
+
 #: Writer and reader history of every per-step topic: the recorder takes its messages in
 #: batches (recorder.batch_period_s, 20 ms = 20 steps at 1 kHz); 2000 steps of history
 #: leave two seconds of slack, and the recorder's counts prove that nothing was dropped.

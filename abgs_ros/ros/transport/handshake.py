@@ -74,6 +74,18 @@ def check_alone(node, outputs, settle_s: float = DISCOVERY_SETTLE_S) -> None:
                             "use another namespace or domain")
 
 
+def check_outputs_alone(node, publishers: dict) -> None:
+    """RunFailed when a topic this node publishes has a second publisher (a node of
+    another graph that started while this one waited)."""
+    crowded = {name: node.count_publishers(node.resolve_topic_name(name))
+               for name in publishers}
+    crowded = {name: n for name, n in crowded.items() if n > 1}
+    if crowded:
+        name, n = next(iter(crowded.items()))
+        raise RunFailed(f"{name} has {n} publishers in {where(node)}: another graph is "
+                        "starting there; stop it, or use another namespace or domain")
+
+
 class ReadyBoard:
     """The answers on diagnostics/ready, per run id."""
 
