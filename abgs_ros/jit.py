@@ -17,9 +17,11 @@ import hashlib
 import os
 from pathlib import Path
 
-#: the modules whose functions are compiled (and may call each other)
-KERNEL_SOURCES = ("jit.py", "model/tyre.py", "model/kernel.py", "model/actuator.py", "control/pid.py",
-                  "control/estimator.py", "control/tuning.py", "control/slip_kernel.py")
+#: the modules whose functions are compiled (and may call each other), and model/layout.py,
+#: which generates the index constants that numba freezes into them
+KERNEL_SOURCES = ("jit.py", "model/layout.py", "model/tyre.py", "model/kernel.py",
+                  "model/actuator.py", "control/pid.py", "control/estimator.py",
+                  "control/tuning.py", "control/slip_kernel.py")
 
 
 def _cache_dir() -> Path:
@@ -61,7 +63,7 @@ __all__ = ["JIT", "KERNEL_SOURCES", "njit"]
 def cache_is_warm() -> bool:
     """Whether numba's cache for these sources probably holds the kernels already."""
     directory = os.environ.get("NUMBA_CACHE_DIR")
-    return bool(directory) and any(Path(directory).rglob("*.nbi"))
+    return directory is not None and directory != "" and any(Path(directory).rglob("*.nbi"))
 
 
 def ensure_compiled(report=None) -> None:
@@ -91,13 +93,15 @@ def compile_all() -> float:
     config = load_config()
     scenario = config.scenario("straight_dry")
     VehicleModel(config, Road.for_scenario(config, scenario))
-    make_controllers(config, "straight_dry", "integrated", 0.0)  # both controllers, the slip kernels
+    # both controllers, with the slip kernels
+    make_controllers(config, "straight_dry", "integrated", 0.0)
     oracle_stop(config, scenario, time_step_s=0.1)
     return time.perf_counter() - start
 
 
 if __name__ == "__main__":
     if not JIT:
-        print("abgs_ros.jit: numba not in use (ABGS_NO_JIT set or numba missing); nothing to compile")
+        print("abgs_ros.jit: numba not in use (ABGS_NO_JIT set or numba missing); "
+              "nothing to compile")
     else:
         print(f"abgs_ros.jit: kernels compiled and cached in {compile_all():.1f} s")

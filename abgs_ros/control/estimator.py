@@ -9,12 +9,12 @@ brake request and its own torque commands, with the parameters of the car
    period), giving the mean torque T_bar over the last period.
 2. Normal load: the static share plus the load transfer of the measured a_x and
    a_y (from the twist, through a first-order lag), as the chassis does it
-   (MODEL.md section 5); computed in :mod:`.slip_kernel` with the rest of the period.
-3. Tyre force from the wheel's spin balance (MODEL.md section 4) over the last period,
+   (docs/model.md section 5); computed in :mod:`.slip_kernel` with the rest of the period.
+3. Tyre force from the wheel's spin balance (docs/model.md section 4) over the last period,
    F_x = (T_bar + I_w (omega_k - omega_(k-1)) / h) / r_w, and the longitudinal force
    coefficient F_x / F_z at the period's mean slip and wheel speed.
 4. The surface: an exponentially weighted least-squares fit of the combined-slip
-   Burckhardt curve (Eq. 26 at the resultant slip s = hypot(s_x, s_y), MODEL.md
+   Burckhardt curve (Eq. 26 at the resultant slip s = hypot(s_x, s_y), docs/model.md
    section 3) to those samples.  For fixed C2 and C4 it is linear in (C1, C3)::
 
        F_x / F_z = [C1 (1 - e^(-C2 s)) - C3 s] e^(-C4 s v) s_x / s
@@ -43,13 +43,16 @@ from ..model.tyre import curve_mu, curve_peak
 class ActuatorModel:
     """The brake actuator's model, run on the commands the controller sends."""
 
-    def __init__(self, time_constant_s: float, rate_limit_nmps: float, max_torque_nm: float, period_s: float):
-        self.tau, self.rate, self.t_max, self.h = time_constant_s, rate_limit_nmps, max_torque_nm, period_s
+    def __init__(self, time_constant_s: float, rate_limit_nmps: float, max_torque_nm: float,
+                 period_s: float):
+        self.tau, self.rate, self.t_max = time_constant_s, rate_limit_nmps, max_torque_nm
+        self.h = period_s
         self.torque = 0.0
 
     def step(self, command_nm: float) -> float:
         """Advance one period holding ``command_nm``; return the mean torque over it."""
-        self.torque, mean = actuator_step(self.torque, command_nm, self.tau, self.rate, self.t_max, self.h)
+        self.torque, mean = actuator_step(self.torque, command_nm, self.tau, self.rate, self.t_max,
+                                          self.h)
         return mean
 
 
@@ -80,7 +83,8 @@ class CurveFits:
         its own (the slip controller keeps them beside the given surface's)."""
         p = config.slip
         n = p.estimator_grid_points
-        self.grid = np.exp(np.linspace(math.log(p.estimator_c2_min), math.log(p.estimator_c2_max), n))
+        self.grid = np.exp(np.linspace(math.log(p.estimator_c2_min), math.log(p.estimator_c2_max),
+                                       n))
         self.log_step = (math.log(p.estimator_c2_max) - math.log(p.estimator_c2_min)) / (n - 1)
         self.c4 = p.estimator_speed_decay_spm
         self.decay = math.exp(-config.sim.control_period_s / p.estimator_memory_s)
@@ -90,14 +94,16 @@ class CurveFits:
         self.wheels = wheels
         self.s11, self.s12, self.s1y = (np.zeros((wheels, n)) for _ in range(3))
         self.s22, self.s2y, self.syy, self.weight = (np.zeros(wheels) for _ in range(4))
-        self.fitted = np.zeros((wheels, 4)) if fitted is None else fitted  # C1, C2, C3, C4 per wheel
+        # C1, C2, C3, C4 per wheel
+        self.fitted = np.zeros((wheels, 4)) if fitted is None else fitted
         self.has_fit = np.zeros(wheels, dtype=np.bool_)
         self.resets = np.zeros(wheels, dtype=np.int64)
 
     @property
     def curves(self) -> list[Curve | None]:
         """Each wheel's fitted curve, None until it has enough samples (or after a restart)."""
-        return [Curve(*row) if ok else None for row, ok in zip(self.fitted.tolist(), self.has_fit)]
+        return [Curve(*row) if ok else None
+                for row, ok in zip(self.fitted.tolist(), self.has_fit, strict=True)]
 
     def add(self, slips, lateral_slips, speeds, mus, usable) -> None:
         """One sample per wheel: longitudinal slip s_x, lateral slip s_y, wheel speed and the
@@ -112,8 +118,8 @@ class CurveFits:
 
     def solve(self) -> list[Curve | None]:
         """Refit every wheel; a wheel's curve is None until enough samples have been seen."""
-        _solve_fits(self.s11, self.s12, self.s1y, self.s22, self.s2y, self.syy, self.weight, self.grid,
-                    self.log_step, self.c4, self.min_weight, self.fitted, self.has_fit)
+        _solve_fits(self.s11, self.s12, self.s1y, self.s22, self.s2y, self.syy, self.weight,
+                    self.grid, self.log_step, self.c4, self.min_weight, self.fitted, self.has_fit)
         return self.curves
 
 
@@ -124,7 +130,8 @@ def _add_samples(s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, re
     (zero for a wheel without a usable sample).  A wheel whose fit predicts the sample
     worse than ``reset_error`` starts again from nothing."""
     for i in range(s11.shape[0]):
-        slip, lateral, speed, mu, usable = sample[0, i], sample[1, i], sample[2, i], sample[3, i], sample[4, i]
+        slip, lateral, speed = sample[0, i], sample[1, i], sample[2, i]
+        mu, usable = sample[3, i], sample[4, i]
         use = usable > 0.0 and slip >= min_slip and math.isfinite(mu)
         sc = 0.0
         e = 0.0
@@ -134,7 +141,8 @@ def _add_samples(s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, re
             sc = min(s, 1.0)
             share = sx / s
             if has_fit[i] and weight[i] >= min_weight:
-                predicted = curve_mu(fitted[i, 0], fitted[i, 1], fitted[i, 2], fitted[i, 3], sc, speed)
+                predicted = curve_mu(fitted[i, 0], fitted[i, 1], fitted[i, 2], fitted[i, 3], sc,
+                                     speed)
                 if abs(predicted * share - mu) > reset_error:
                     s11[i, :] = 0.0
                     s12[i, :] = 0.0
@@ -165,7 +173,8 @@ def _add_samples(s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, re
 
 
 @njit(cache=True)
-def _solve_fits(s11, s12, s1y, s22, s2y, syy, weight, grid, log_step, c4, min_weight, fitted, has_fit):
+def _solve_fits(s11, s12, s1y, s22, s2y, syy, weight, grid, log_step, c4, min_weight, fitted,
+                has_fit):
     """Per wheel and C2 of the grid, the 2x2 normal equations in (C1, C3) with C3 >= 0;
     the C2 of least residual, refined by the vertex of a parabola through its neighbours'
     residuals.  Writes (C1, C2, C3, C4) and whether the wheel has a usable fit."""
@@ -189,7 +198,8 @@ def _solve_fits(s11, s12, s1y, s22, s2y, syy, weight, grid, log_step, c4, min_we
                 c1 = b1 / (a11 if a11 > 0.0 else 1.0)
                 c3 = 0.0
             c1g[g], c3g[g] = c1, c3
-            residual[g] = syy[i] - 2.0 * (c1 * b1 + c3 * b2) + c1 * c1 * a11 + 2.0 * c1 * c3 * a12 + c3 * c3 * a22
+            residual[g] = (syy[i] - 2.0 * (c1 * b1 + c3 * b2) + c1 * c1 * a11
+                           + 2.0 * c1 * c3 * a12 + c3 * c3 * a22)
             if residual[g] < residual[best]:
                 best = g
         k1, k3, c2 = c1g[best], c3g[best], grid[best]

@@ -48,7 +48,10 @@ class PID:
         ``integral_limits`` (default: [lower, upper] less the feed-forward)."""
         kp, ki, kd = (self.kp, self.ki, self.kd) if gains is None else gains
         previous = error if self.last_error is None else self.last_error
-        lo, hi = (lower - feedforward, upper - feedforward) if integral_limits is None else integral_limits
+        if integral_limits is None:
+            lo, hi = lower - feedforward, upper - feedforward
+        else:
+            lo, hi = integral_limits
         output, self.integral, self.derivative = pid_update(
             self.integral, self.derivative, previous, error, lower, upper, scale, feedforward,
             kp, ki, kd, self.derivative_filter_s, self.period_s, lo, hi)

@@ -1,5 +1,5 @@
 """Wheel-slip control: slip estimate, surface estimate, slip target and one PID per wheel
-(MODEL.md section 7).
+(docs/model.md section 7).
 
 Slip estimate of wheel i from its spin and the wheel-centre speed that the vehicle
 speed and yaw rate give (the steer angle's cosine is dropped, < 0.1 %)::
@@ -8,7 +8,7 @@ speed and yaw rate give (the steer angle's cosine is dropped, < 0.1 %)::
 
 Surface estimate (:mod:`.estimator`): each wheel's measured tyre force F_x = (T - I_w
 omega') / r_w over its estimated load, fitted with the combined-slip Burckhardt curve
-(MODEL.md section 3) at the resultant slip s = hypot(lambda, s_y).  The lateral slip
+(docs/model.md section 3) at the resultant slip s = hypot(lambda, s_y).  The lateral slip
 s_y of a rear wheel is kinematic, (v_y - l_r r) / u; a front wheel's depends on the steer
 angle, which this controller is not given, so it comes from the force ratio of the
 combined-slip model, s_y = lambda F_y / (k_y F_x), with the lateral force F_y that the
@@ -38,7 +38,7 @@ point: K_p with K_cr(v, a) / K_cr,ref and T_i, T_d with P_cr(v, a) / P_cr,ref, w
 r_w^2 F_z dmu/dlambda / (I_w v) is the wheel's pole on the estimated surface at the target
 (:class:`.tuning.LinearLoop`).
 
-AB-GS coordination (mode ``integrated``, MODEL.md section 7):
+AB-GS coordination (mode ``integrated``, docs/model.md section 7.8):
 
 * Lateral demand: the lateral force each axle needs for the measured motion,
   F_yf = (m a_y l_r + I_zz r' - M_b) / L and F_yr = m a_y - F_yf, where M_b is the yaw
@@ -62,7 +62,7 @@ The per-period work is compiled (:mod:`.slip_kernel`, :mod:`abgs_ros.jit`).
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -77,7 +77,52 @@ _TARGET_MODES = {"fixed": k.TARGET_FIXED, "surface_peak": k.TARGET_SURFACE_PEAK,
                  "estimated_peak": k.TARGET_ESTIMATED_PEAK}
 _WARM = False  # the kernels are compiled in this process
 
-_SCHEDULES = {"none": k.SCHEDULE_NONE, "speed": k.SCHEDULE_SPEED, "speed_surface": k.SCHEDULE_SPEED_SURFACE}
+_SCHEDULES = {"none": k.SCHEDULE_NONE, "speed": k.SCHEDULE_SPEED,
+              "speed_surface": k.SCHEDULE_SPEED_SURFACE}
+
+
+def controller_parameters(config: Config, mode: Mode, fits: CurveFits) -> dict:
+    """The values of the kernel's configuration (:data:`.slip_kernel.CONFIG`) by name."""
+    p, v, a = config.slip, config.vehicle, config.actuator
+    h = config.sim.control_period_s
+    k_ref = p_ref = 0.0
+    if p.gain_reference_speed_mps > 0.0:  # the gain schedule's reference: the tuning bench's loop
+        b_ref = v.wheel_radius_m / (v.wheel_inertia_kgm2 * p.gain_reference_speed_mps)
+        loop = LinearLoop(b_ref, p.gain_reference_pole_per_s, a.time_constant_s, h)
+        k_ref, p_ref = loop.ultimate()
+    positions = v.wheel_positions()
+    return {
+        "RW": v.wheel_radius_m, "IW": v.wheel_inertia_kgm2, "MASS": v.mass_kg,
+        "IZZ": v.yaw_inertia_kgm2, "LR": v.cg_to_rear_axle_m, "L": v.wheelbase_m,
+        "HALF_TRACK": v.track_width_m / 2.0, "KY": config.tyre.lateral_force_factor,
+        "V_MIN": config.tyre.min_slip_speed_mps, "RATE_STEP": a.rate_limit_nmps * h, "H": h,
+        "TARGET_MODE": _TARGET_MODES[p.target_mode], "TARGET_SLIP": p.target_slip,
+        "PEAK_MARGIN": p.peak_margin, "KP": p.kp_nm, "KI": p.ki_nmps, "KD": p.kd_nms,
+        "DERIVATIVE_FILTER": p.derivative_filter_s, "SCHEDULE": _SCHEDULES[p.gain_schedule],
+        "REF_SPEED": p.gain_reference_speed_mps, "MAX_SCALE": p.gain_schedule_max_scale,
+        "FF_GAIN": p.feedforward_gain, "RATE_TRACKING": float(p.rate_limit_tracking),
+        "V_ON": p.activation_speed_mps, "LATERAL_REDUCTION": p.lateral_target_reduction,
+        "LATERAL_FLOOR": p.lateral_target_floor, "SPLIT_RATIO": p.split_mu_ratio,
+        "YAW_TORQUE_RATE": p.yaw_moment_torque_rate_nmps, "MAX_SIDE": p.max_side_difference_nm,
+        "REAR_SIDE": p.rear_side_difference_nm, "RECOVERY_SPEED": p.recovery_speed_mps,
+        "RECOVERY_SIDE": p.recovery_side_difference_nm, "LOAD_FILTER": p.estimator_load_filter_s,
+        "MAX_LATERAL_SLIP": p.estimator_max_lateral_slip,
+        "SHARED_AY": p.estimator_shared_lateral_accel_mps2,
+        "SOLVE_EVERY": max(1, int(round(p.estimator_update_period_s / h))),
+        "ABS": float(mode.abs), "INTEGRATED": float(mode.integrated),
+        "HAS_REFERENCE": float(p.gain_reference_speed_mps > 0.0), "K_REF": k_ref, "P_REF": p_ref,
+        "TAU": a.time_constant_s, "ACTUATOR_RATE": a.rate_limit_nmps, "T_MAX": a.max_torque_nm,
+        "LOAD_DECAY": math.exp(-h / p.estimator_load_filter_s),
+        # static axle loads m g l_r / L and m g l_f / L
+        "STATIC_FRONT": v.mass_kg * v.gravity_mps2 * v.cg_to_rear_axle_m / v.wheelbase_m,
+        "STATIC_REAR": v.mass_kg * v.gravity_mps2 * v.cg_to_front_axle_m / v.wheelbase_m,
+        "ROLL_SHARE": p.estimator_front_roll_share, "CG_HEIGHT": v.cg_height_m,
+        "TRACK": v.track_width_m, "REF_POLE": p.gain_reference_pole_per_s,
+        "FIT_C4": fits.c4, "FIT_DECAY": fits.decay, "FIT_MIN_SLIP": fits.min_slip,
+        "FIT_RESET_ERROR": fits.reset_error, "FIT_MIN_WEIGHT": fits.min_weight,
+        "FIT_LOG_STEP": fits.log_step,
+        "WHEEL_X": [xi for xi, _ in positions], "WHEEL_Y": [yi for _, yi in positions],
+    }
 
 
 class SlipController:
@@ -89,8 +134,6 @@ class SlipController:
     def __init__(self, config: Config, mode: str, surface: Surface | None = None):
         self.mode = Mode(mode)
         p = config.slip
-        v, a = config.vehicle, config.actuator
-        h = config.sim.control_period_s
         self.surface = surface  # known surface, used by target_mode surface_peak
         if p.target_mode == "surface_peak" and surface is None:
             raise ValueError("slip.target_mode surface_peak needs the surface")
@@ -102,47 +145,7 @@ class SlipController:
             kc = self.known_curve
             self.curves[4] = (kc.c1, kc.c2, kc.c3, kc.c4)
         self.fits = CurveFits(config, fitted=self.curves[:4])
-        k_ref = p_ref = 0.0
-        if p.gain_reference_speed_mps > 0.0:  # the gain schedule's reference: the tuning bench's loop
-            b_ref = v.wheel_radius_m / (v.wheel_inertia_kgm2 * p.gain_reference_speed_mps)
-            k_ref, p_ref = LinearLoop(b_ref, p.gain_reference_pole_per_s, a.time_constant_s, h).ultimate()
-        fits = self.fits
-        c = np.zeros(k.C_SIZE)
-        values = {
-            k.C_RW: v.wheel_radius_m, k.C_IW: v.wheel_inertia_kgm2, k.C_MASS: v.mass_kg,
-            k.C_IZZ: v.yaw_inertia_kgm2, k.C_LR: v.cg_to_rear_axle_m, k.C_L: v.wheelbase_m,
-            k.C_HALF_TRACK: v.track_width_m / 2.0, k.C_KY: config.tyre.lateral_force_factor,
-            k.C_V_MIN: config.tyre.min_slip_speed_mps, k.C_RATE_STEP: a.rate_limit_nmps * h, k.C_H: h,
-            k.C_TARGET_MODE: _TARGET_MODES[p.target_mode], k.C_TARGET_SLIP: p.target_slip,
-            k.C_PEAK_MARGIN: p.peak_margin, k.C_KP: p.kp_nm, k.C_KI: p.ki_nmps, k.C_KD: p.kd_nms,
-            k.C_DERIVATIVE_FILTER: p.derivative_filter_s, k.C_SCHEDULE: _SCHEDULES[p.gain_schedule],
-            k.C_REF_SPEED: p.gain_reference_speed_mps, k.C_MAX_SCALE: p.gain_schedule_max_scale,
-            k.C_FF_GAIN: p.feedforward_gain, k.C_RATE_TRACKING: float(p.rate_limit_tracking),
-            k.C_V_ON: p.activation_speed_mps, k.C_LATERAL_REDUCTION: p.lateral_target_reduction,
-            k.C_LATERAL_FLOOR: p.lateral_target_floor, k.C_SPLIT_RATIO: p.split_mu_ratio,
-            k.C_YAW_TORQUE_RATE: p.yaw_moment_torque_rate_nmps, k.C_MAX_SIDE: p.max_side_difference_nm,
-            k.C_REAR_SIDE: p.rear_side_difference_nm, k.C_RECOVERY_SPEED: p.recovery_speed_mps,
-            k.C_RECOVERY_SIDE: p.recovery_side_difference_nm, k.C_LOAD_FILTER: p.estimator_load_filter_s,
-            k.C_MAX_LATERAL_SLIP: p.estimator_max_lateral_slip,
-            k.C_SHARED_AY: p.estimator_shared_lateral_accel_mps2,
-            k.C_SOLVE_EVERY: max(1, int(round(p.estimator_update_period_s / h))),
-            k.C_ABS: float(self.mode.abs), k.C_INTEGRATED: float(self.mode.integrated),
-            k.C_HAS_REFERENCE: float(p.gain_reference_speed_mps > 0.0), k.C_K_REF: k_ref, k.C_P_REF: p_ref,
-            k.C_TAU: a.time_constant_s, k.C_ACTUATOR_RATE: a.rate_limit_nmps, k.C_T_MAX: a.max_torque_nm,
-            k.C_LOAD_DECAY: math.exp(-h / p.estimator_load_filter_s),
-            k.C_STATIC_FRONT: v.mass_kg * v.gravity_mps2 * v.cg_to_rear_axle_m / v.wheelbase_m,
-            k.C_STATIC_REAR: v.mass_kg * v.gravity_mps2 * v.cg_to_front_axle_m / v.wheelbase_m,
-            k.C_ROLL_SHARE: p.estimator_front_roll_share, k.C_CG_HEIGHT: v.cg_height_m,
-            k.C_TRACK: v.track_width_m, k.C_REF_POLE: p.gain_reference_pole_per_s,
-            k.C_FIT_C4: fits.c4, k.C_FIT_DECAY: fits.decay, k.C_FIT_MIN_SLIP: fits.min_slip,
-            k.C_FIT_RESET_ERROR: fits.reset_error, k.C_FIT_MIN_WEIGHT: fits.min_weight,
-            k.C_FIT_LOG_STEP: fits.log_step,
-        }
-        for index, value in values.items():
-            c[index] = value
-        for i, (xi, yi) in enumerate(v.wheel_positions()):
-            c[k.C_WHEEL_X + i], c[k.C_WHEEL_Y + i] = xi, yi
-        self.config_vector = c
+        self.config_vector = k.CONFIG.pack(controller_parameters(config, self.mode, self.fits))
         self.wheel_state = w = np.zeros((k.W_ROWS, 4))
         w[k.W_TARGET] = p.target_slip
         w[k.W_PEAK_SLIP] = p.target_slip
@@ -150,6 +153,7 @@ class SlipController:
         self.state = g = np.zeros(k.G_SIZE)
         g[k.G_SPLIT_TIME_FRONT] = g[k.G_SPLIT_TIME_REAR] = k.NOT_SPLIT
         self.targets = [p.target_slip] * 4
+        self._omega, self._twist, self._request = np.zeros(4), np.zeros(k.TWIST.size), np.zeros(4)
         self._slip = np.zeros(4)
         self._command = np.zeros(4)
         self._warm_up()
@@ -163,10 +167,10 @@ class SlipController:
             return
         f = self.fits
         c, w, g = self.config_vector, self.wheel_state.copy(), self.state.copy()
-        arrays = [a.copy() for a in (f.s11, f.s12, f.s1y, f.s22, f.s2y, f.syy, f.weight, f.grid, f.fitted,
-                                     f.has_fit, f.resets)]
-        k.step(c, w, g, self.curves.copy(), arrays[9], 100.0, 100.0, 100.0, 100.0, 25.0, 0.0, 0.0,
-               100.0, 100.0, 100.0, 100.0, np.zeros(4), np.zeros(4))
+        arrays = [a.copy() for a in (f.s11, f.s12, f.s1y, f.s22, f.s2y, f.syy, f.weight, f.grid,
+                                     f.fitted, f.has_fit, f.resets)]
+        k.step(c, w, g, self.curves.copy(), arrays[9], np.full(4, 100.0),
+               np.array([25.0, 0.0, 0.0]), np.full(4, 100.0), np.zeros(4), np.zeros(4))
         k.learn(c, w, g, *arrays)
         _WARM = True
 
@@ -196,11 +200,12 @@ class SlipController:
              brake_request_nm: Sequence[float]) -> tuple[list[float], list[float]]:
         """One control period: returns (wheel_slip, brake_torque_nm) for FL, FR, RL, RR."""
         self.learn()
-        o0, o1, o2, o3 = wheel_speeds
-        vx, vy, yaw_rate = twist
-        q0, q1, q2, q3 = brake_request_nm
+        omega, measured, request = self._omega, self._twist, self._request
+        # element by element: a slice assignment from a list costs twice as much here
+        omega[0], omega[1], omega[2], omega[3] = wheel_speeds
+        measured[k.TWIST_VX], measured[k.TWIST_VY], measured[k.TWIST_YAW_RATE] = twist
+        request[0], request[1], request[2], request[3] = brake_request_nm
         k.step(self.config_vector, self.wheel_state, self.state, self.curves, self.fits.has_fit,
-               float(o0), float(o1), float(o2), float(o3), float(vx), float(vy), float(yaw_rate),
-               float(q0), float(q1), float(q2), float(q3), self._slip, self._command)
+               omega, measured, request, self._slip, self._command)
         self.targets = self.wheel_state[k.W_TARGET].tolist()
         return self._slip.tolist(), self._command.tolist()

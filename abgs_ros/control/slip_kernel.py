@@ -5,9 +5,13 @@ functions over flat float64 arrays so that numba compiles it (:mod:`abgs_ros.jit
 wheels of slip estimate, load and lateral-demand estimate, peak search, feed-forward,
 scheduled PID and actuator model leave interpreted Python no room in a 1 kHz lockstep.
 
-Layouts: the configuration vector ``c`` (``C_*``), the per-wheel state ``w`` (rows
-``W_*``, one column per wheel FL, FR, RL, RR) and the scalar state ``g`` (``G_*``), all
-filled by the controller class; the surface fits are those of :class:`.estimator.CurveFits`.
+Layouts, each declared once below by assigning its index constants in order from a
+:class:`abgs_ros.model.layout.Slots`, which hands out the indices and gives the
+:class:`~abgs_ros.model.layout.Layout` (size, packing by name): the configuration vector
+``c`` (:data:`CONFIG`, ``C_*``, packed by name by the controller class), the per-wheel
+state ``w`` (:data:`WHEEL_STATE`, rows ``W_*``, one column per wheel FL, FR, RL, RR),
+the scalar state ``g`` (:data:`SCALAR_STATE`, ``G_*``) and the measured twist
+(:data:`TWIST`, ``TWIST_*``); the surface fits are those of :class:`.estimator.CurveFits`.
 """
 from __future__ import annotations
 
@@ -18,6 +22,7 @@ import numpy as np
 from ..jit import njit
 from ..model.actuator import actuator_step
 from ..model.kernel import wheel_loads
+from ..model.layout import Slots
 from ..model.tyre import curve_mu, curve_peak
 from .estimator import _add_samples, _solve_fits
 from .pid import pid_update
@@ -27,35 +32,70 @@ from .tuning import loop_ultimate
 TARGET_FIXED, TARGET_SURFACE_PEAK, TARGET_ESTIMATED_PEAK = 0.0, 1.0, 2.0
 SCHEDULE_NONE, SCHEDULE_SPEED, SCHEDULE_SPEED_SURFACE = 0.0, 1.0, 2.0
 
-# configuration vector
-(C_RW, C_IW, C_MASS, C_IZZ, C_LR, C_L, C_HALF_TRACK, C_KY, C_V_MIN, C_RATE_STEP, C_H,
- C_TARGET_MODE, C_TARGET_SLIP, C_PEAK_MARGIN, C_KP, C_KI, C_KD, C_DERIVATIVE_FILTER,
- C_SCHEDULE, C_REF_SPEED, C_MAX_SCALE, C_FF_GAIN, C_RATE_TRACKING, C_V_ON,
- C_LATERAL_REDUCTION, C_LATERAL_FLOOR, C_SPLIT_RATIO, C_YAW_TORQUE_RATE, C_MAX_SIDE,
- C_REAR_SIDE, C_RECOVERY_SPEED, C_RECOVERY_SIDE, C_LOAD_FILTER, C_MAX_LATERAL_SLIP,
- C_SHARED_AY, C_SOLVE_EVERY, C_ABS, C_INTEGRATED, C_HAS_REFERENCE, C_K_REF, C_P_REF,
- C_TAU, C_ACTUATOR_RATE, C_T_MAX, C_LOAD_DECAY, C_STATIC_FRONT, C_STATIC_REAR,
- C_ROLL_SHARE, C_CG_HEIGHT, C_TRACK, C_REF_POLE,
- C_FIT_C4, C_FIT_DECAY, C_FIT_MIN_SLIP, C_FIT_RESET_ERROR, C_FIT_MIN_WEIGHT, C_FIT_LOG_STEP) = range(57)
-C_WHEEL_X = 57  # 57..60
-C_WHEEL_Y = 61  # 61..64
-C_SIZE = 65
+WHEELS = 4  # FL, FR, RL, RR: the order of every per-wheel block and column
 
-# per-wheel state rows
-(W_ACTIVE, W_ACTIVE_TIME, W_LAST_COMMAND, W_TARGET, W_MEAN_TORQUE, W_ACTUATOR_TORQUE,
- W_PEAK_SLIP, W_PEAK_MU, W_FORCE, W_LATERAL_FORCE, W_LATERAL_SLIP, W_FEEDFORWARD,
- W_HAS_FEEDFORWARD, W_KP, W_KI, W_KD, W_INTEGRAL, W_DERIVATIVE, W_LAST_ERROR,
- W_HAS_LAST_ERROR, W_SLIP,
- # the last period's response, for learn(), and the one before it
- W_SAMPLE_OMEGA, W_SAMPLE_SLIP, W_SAMPLE_SPEED, W_SAMPLE_LOAD, W_SAMPLE_TORQUE, W_SAMPLE_LATERAL,
- W_PREVIOUS_OMEGA, W_PREVIOUS_SLIP, W_PREVIOUS_SPEED, W_PREVIOUS_LOAD) = range(31)
-W_ROWS = 31
+# configuration vector c, packed by name by slip.SlipController
+_slots = Slots(globals())
+C_RW, C_IW, C_MASS, C_IZZ = _slots.take(4)                    # r_w, I_w, m, I_zz
+C_LR, C_L, C_HALF_TRACK = _slots.take(3)                      # l_r, L, t_w / 2
+C_KY, C_V_MIN = _slots.take(2)                                # k_y, v_eps of the slip estimate
+C_RATE_STEP, C_H = _slots.take(2)                             # dT_max h (N m per period), period h
+C_TARGET_MODE, C_TARGET_SLIP, C_PEAK_MARGIN = _slots.take(3)  # TARGET_*, lambda_ref, margin
+C_KP, C_KI, C_KD, C_DERIVATIVE_FILTER = _slots.take(4)        # reference K_p, K_i, K_d; T_f
+C_SCHEDULE, C_REF_SPEED, C_MAX_SCALE = _slots.take(3)         # SCHEDULE_*, v_ref, largest scale
+C_FF_GAIN, C_RATE_TRACKING, C_V_ON = _slots.take(3)           # T_ff weight, back-calculation, v_on
+C_LATERAL_REDUCTION, C_LATERAL_FLOOR = _slots.take(2)         # the friction-circle target
+C_SPLIT_RATIO, C_YAW_TORQUE_RATE = _slots.take(2)             # split-mu: detection, build-up rate
+C_MAX_SIDE, C_REAR_SIDE = _slots.take(2)                      # split-mu limits front, rear
+C_RECOVERY_SPEED, C_RECOVERY_SIDE = _slots.take(2)            # ... and towards the stop
+C_LOAD_FILTER, C_MAX_LATERAL_SLIP = _slots.take(2)            # lateral-demand estimate
+C_SHARED_AY, C_SOLVE_EVERY = _slots.take(2)                   # fit sharing; periods per refit
+C_ABS, C_INTEGRATED = _slots.take(2)                          # the mode's switches, 1.0 or 0.0
+C_HAS_REFERENCE, C_K_REF, C_P_REF = _slots.take(3)            # K_cr, P_cr of the bench's loop
+C_TAU, C_ACTUATOR_RATE, C_T_MAX = _slots.take(3)              # actuator tau_b, dT_max, T_b
+C_LOAD_DECAY = _slots.one()                                   # e^(-h / T) of the load estimate
+C_STATIC_FRONT, C_STATIC_REAR = _slots.take(2)                # static axle loads, N
+C_ROLL_SHARE, C_CG_HEIGHT, C_TRACK = _slots.take(3)           # load transfer
+C_REF_POLE = _slots.one()                                     # the bench's wheel pole a_ref
+C_FIT_C4, C_FIT_DECAY, C_FIT_MIN_SLIP = _slots.take(3)        # surface fit (estimator.CurveFits)
+C_FIT_RESET_ERROR, C_FIT_MIN_WEIGHT, C_FIT_LOG_STEP = _slots.take(3)
+C_WHEEL_X = _slots.block(WHEELS)                              # wheel positions x_i, m
+C_WHEEL_Y = _slots.block(WHEELS)                              # y_i, m
+CONFIG = _slots.layout("C_")
 
-# scalar state
-(G_AX, G_AY, G_PREVIOUS_VX, G_PREVIOUS_VY, G_HAS_PREVIOUS_TWIST, G_YAW_ACCELERATION,
- G_PREVIOUS_YAW_RATE, G_HAS_PREVIOUS_YAW_RATE, G_SPLIT_TIME_FRONT, G_SPLIT_TIME_REAR,
- G_STEP_INDEX, G_SOLVED, G_HAS_GAINS, G_HAS_SAMPLE, G_SAMPLE_SOLVE, G_HAS_PREVIOUS_SAMPLE) = range(16)
-G_SIZE = 16
+# rows of the per-wheel state w (one column per wheel)
+_slots = Slots(globals())
+W_ACTIVE, W_ACTIVE_TIME, W_LAST_COMMAND, W_TARGET = _slots.take(4)
+W_MEAN_TORQUE, W_ACTUATOR_TORQUE = _slots.take(2)         # of the actuator's model
+W_PEAK_SLIP, W_PEAK_MU = _slots.take(2)                   # lambda*, mu_max of the curve
+W_FORCE, W_LATERAL_FORCE, W_LATERAL_SLIP = _slots.take(3)  # F_x, F_y, s_y estimates
+W_FEEDFORWARD, W_HAS_FEEDFORWARD = _slots.take(2)         # T_ff
+W_KP, W_KI, W_KD = _slots.take(3)                         # scheduled gains
+W_INTEGRAL, W_DERIVATIVE = _slots.take(2)                 # the PID's state
+W_LAST_ERROR, W_HAS_LAST_ERROR = _slots.take(2)
+W_SLIP = _slots.one()                                     # lambda of this period
+# the last period's response, for learn(), and the one before it
+W_SAMPLE_OMEGA, W_SAMPLE_SLIP, W_SAMPLE_SPEED = _slots.take(3)
+W_SAMPLE_LOAD, W_SAMPLE_TORQUE, W_SAMPLE_LATERAL = _slots.take(3)
+W_PREVIOUS_OMEGA, W_PREVIOUS_SLIP, W_PREVIOUS_SPEED, W_PREVIOUS_LOAD = _slots.take(4)
+WHEEL_STATE = _slots.layout("W_")
+
+# the scalar state g
+_slots = Slots(globals())
+G_AX, G_AY = _slots.take(2)                             # estimated a_x, a_y (lagged)
+G_PREVIOUS_VX, G_PREVIOUS_VY, G_HAS_PREVIOUS_TWIST = _slots.take(3)
+G_YAW_ACCELERATION, G_PREVIOUS_YAW_RATE, G_HAS_PREVIOUS_YAW_RATE = _slots.take(3)
+G_SPLIT_TIME_FRONT, G_SPLIT_TIME_REAR = _slots.take(2)  # time since split-mu, or NOT_SPLIT
+G_STEP_INDEX, G_SOLVED, G_HAS_GAINS = _slots.take(3)
+G_HAS_SAMPLE, G_SAMPLE_SOLVE, G_HAS_PREVIOUS_SAMPLE = _slots.take(3)
+SCALAR_STATE = _slots.layout("G_")
+
+# the measured twist, an input of step()
+_slots = Slots(globals())
+TWIST_VX, TWIST_VY, TWIST_YAW_RATE = _slots.take(3)  # v_x, v_y (m/s), r (rad/s), base_link
+TWIST = _slots.layout("TWIST_")
+
+C_SIZE, W_ROWS, G_SIZE = CONFIG.size, WHEEL_STATE.size, SCALAR_STATE.size
 NOT_SPLIT = -1.0  # G_SPLIT_TIME_*: split-mu not (yet) detected on that axle
 
 
@@ -134,8 +174,9 @@ def _lateral_demand(c, w, g, vx, vy, yaw_rate, loads):
             fx = w[W_FORCE, i]
             w[W_LATERAL_SLIP, i] = 0.0
             if fx > 0.0:
-                w[W_LATERAL_SLIP, i] = min(abs(w[W_LATERAL_FORCE, i]) * w[W_SLIP, i] / (c[C_KY] * fx),
-                                           c[C_MAX_LATERAL_SLIP])
+                w[W_LATERAL_SLIP, i] = min(
+                    abs(w[W_LATERAL_FORCE, i]) * w[W_SLIP, i] / (c[C_KY] * fx),
+                    c[C_MAX_LATERAL_SLIP])
 
 
 @njit(cache=True)
@@ -155,7 +196,8 @@ def _update_loads(c, g, vx, vy, yaw_rate, loads):
     pitch = c[C_MASS] * g[G_AX] * c[C_CG_HEIGHT] / c[C_L]
     front, rear = c[C_STATIC_FRONT] - pitch, c[C_STATIC_REAR] + pitch
     lateral = c[C_MASS] * g[G_AY] * c[C_CG_HEIGHT] / c[C_TRACK]
-    wheel_loads(front, rear, lateral, c[C_ROLL_SHARE], 1.0, loads)  # 1 N: the estimate divides by it
+    # floor 1 N: the force coefficient estimate divides by it
+    wheel_loads(front, rear, lateral, c[C_ROLL_SHARE], 1.0, loads)
 
 
 @njit(cache=True)
@@ -163,8 +205,9 @@ def _target(c, w, curves, row, i, speed, refresh):
     """Slip target of wheel i: the peak of its curve (or the fixed target), on the
     friction circle of its lateral slip in integrated mode."""
     if row >= 0 and refresh:
-        w[W_PEAK_SLIP, i], w[W_PEAK_MU, i] = curve_peak(curves[row, 0], curves[row, 1], curves[row, 2],
-                                                         curves[row, 3], speed, w[W_PEAK_SLIP, i])
+        w[W_PEAK_SLIP, i], w[W_PEAK_MU, i] = curve_peak(
+            curves[row, 0], curves[row, 1], curves[row, 2], curves[row, 3], speed,
+            w[W_PEAK_SLIP, i])
     if c[C_TARGET_MODE] == TARGET_FIXED or row < 0:
         peak = c[C_TARGET_SLIP]
     else:
@@ -193,7 +236,8 @@ def _shape_split_mu(c, w, g, commands, speed):
         else:
             low, high = right, left
         if g[clock] == NOT_SPLIT:
-            if w[W_ACTIVE, low] > 0.0 and commands[high] > c[C_SPLIT_RATIO] * max(commands[low], 1.0):
+            if (w[W_ACTIVE, low] > 0.0
+                    and commands[high] > c[C_SPLIT_RATIO] * max(commands[low], 1.0)):
                 g[clock] = 0.0
             else:
                 continue
@@ -205,13 +249,12 @@ def _shape_split_mu(c, w, g, commands, speed):
 
 
 @njit(cache=True)
-def step(c, w, g, curves, has_fit, omega0, omega1, omega2, omega3, vx, vy, yaw_rate,
-         request0, request1, request2, request3, slip_out, command_out):
+def step(c, w, g, curves, has_fit, omega, twist, requests, slip_out, command_out):
     """One control period: wheel slip and brake torque command of FL, FR, RL, RR into
-    ``slip_out`` and ``command_out``.  ``curves`` holds the four wheels' fits (rows 0-3,
-    valid where ``has_fit``) and the given surface (row 4)."""
-    omega = (omega0, omega1, omega2, omega3)
-    requests = (request0, request1, request2, request3)
+    ``slip_out`` and ``command_out``, from the wheel speeds ``omega`` (rad/s), the
+    ``twist`` (:data:`TWIST`) and the driver's ``requests`` (N m).  ``curves`` holds the
+    four wheels' fits (rows 0-3, valid where ``has_fit``) and the given surface (row 4)."""
+    vx, vy, yaw_rate = twist[TWIST_VX], twist[TWIST_VY], twist[TWIST_YAW_RATE]
     rw, iw, h = c[C_RW], c[C_IW], c[C_H]
     speeds = np.empty(4)
     for i in range(4):
@@ -261,7 +304,8 @@ def step(c, w, g, curves, has_fit, omega0, omega1, omega2, omega3, vx, vy, yaw_r
             if refresh:
                 d = 1e-5
                 lo = target - d if target > d else 0.0
-                slope = (_fx(c1, c2, c3, c4, target + d, sy, v) - _fx(c1, c2, c3, c4, lo, sy, v)) / (target + d - lo)
+                slope = ((_fx(c1, c2, c3, c4, target + d, sy, v) - _fx(c1, c2, c3, c4, lo, sy, v))
+                         / (target + d - lo))
                 pole = rw * rw * loads[i] * slope / (iw * max(v, c[C_V_MIN]))
         if refresh:
             scheduled_gains(c, speeds[i], pole, w, i)
@@ -295,7 +339,8 @@ def step(c, w, g, curves, has_fit, omega0, omega1, omega2, omega3, vx, vy, yaw_r
             previous = w[W_LAST_ERROR, i] if w[W_HAS_LAST_ERROR, i] > 0.0 else error
             command, w[W_INTEGRAL, i], w[W_DERIVATIVE, i] = pid_update(
                 w[W_INTEGRAL, i], w[W_DERIVATIVE, i], previous, error, 0.0, request, 1.0, ff,
-                w[W_KP, i], w[W_KI, i], w[W_KD, i], c[C_DERIVATIVE_FILTER], h, -ff - t_max, t_max - ff)
+                w[W_KP, i], w[W_KI, i], w[W_KD, i], c[C_DERIVATIVE_FILTER], h, -ff - t_max,
+                t_max - ff)
             w[W_LAST_ERROR, i] = error
             w[W_HAS_LAST_ERROR, i] = 1.0
         if w[W_ACTIVE, i] > 0.0:
@@ -340,7 +385,8 @@ def learn(c, w, g, s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, 
             sample[3, i] = force / (0.5 * (w[W_SAMPLE_LOAD, i] + w[W_PREVIOUS_LOAD, i]))
             sample[4, i] = 1.0 if (torque > 0.0 and w[W_SAMPLE_SPEED, i] > c[C_V_ON]) else 0.0
         _add_samples(s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, resets, sample,
-                     c[C_FIT_C4], c[C_FIT_DECAY], c[C_FIT_MIN_SLIP], c[C_FIT_RESET_ERROR], c[C_FIT_MIN_WEIGHT])
+                     c[C_FIT_C4], c[C_FIT_DECAY], c[C_FIT_MIN_SLIP], c[C_FIT_RESET_ERROR],
+                     c[C_FIT_MIN_WEIGHT])
     for i in range(4):
         w[W_PREVIOUS_OMEGA, i] = w[W_SAMPLE_OMEGA, i]
         w[W_PREVIOUS_SLIP, i] = w[W_SAMPLE_SLIP, i]

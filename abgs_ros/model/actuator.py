@@ -1,4 +1,4 @@
-"""The brake actuator (MODEL.md section 6) solved exactly over a period of held command.
+"""The brake actuator (docs/model.md section 6) solved exactly over a period of held command.
 
 The plant integrates the actuator's ODE with the rest of its state (:mod:`.kernel`);
 this closed form is what the slip controller's model of its own actuator runs on the

@@ -2,17 +2,20 @@
 
 :class:`abgs_ros.model.vehicle.VehicleModel` is the interface (parameters by name,
 lists in and out); this module is what it runs.  The equations are those of
-``vehicle.py``'s docstring (MODEL.md sections 3-6).  They are written over flat float64
+``vehicle.py``'s docstring (docs/model.md sections 3-6).  They are written over flat float64
 arrays so that numba can compile them (``@njit``), because a 1 kHz lockstep leaves the
 physics a few tens of microseconds per control period, which interpreted Python needs
 for a single derivative (see :mod:`abgs_ros.jit`).
 
-Layouts (all float64):
+Layouts (all float64), each declared once below: its index constants (``VX``,
+``OMEGA``, ``P_M``, ``R_LEFT`` ...) are assigned in order from a :class:`.layout.Slots`,
+which hands out the indices and gives the :class:`.layout.Layout` (size, packing by name):
 
-* state ``y`` (24): see the index constants below (``vehicle.py`` re-exports them);
-* parameters ``p``: the ``P_*`` indices, filled by ``VehicleModel``;
-* road ``road``: three surfaces (left, right, after) of ``SURFACE_SIZE`` numbers
-  (scale, C1, C2, C3, C4), then ``R_*`` scalars.
+* state ``y`` (:data:`STATE`; ``vehicle.py`` re-exports its constants);
+* parameters ``p`` (:data:`PARAMETERS`, the ``P_*`` indices), packed by name by
+  ``VehicleModel``;
+* road ``road`` (:data:`ROAD`): three surfaces (left, right, after) of :data:`SURFACE`
+  (scale, C1, C2, C3, C4; offsets ``S_*``), then ``R_*`` scalars.
 """
 from __future__ import annotations
 
@@ -21,31 +24,59 @@ import math
 import numpy as np
 
 from ..jit import njit
+from .layout import Slots
 
-# State layout (indices into the state vector).
-X, Y, PSI, VX, VY, R = range(6)
-OMEGA = 6          # 6..9   wheel spin, rad/s
-TORQUE = 10        # 10..13 applied brake torque, N m
-AX_F, AY_F = 14, 15  # filtered accelerations feeding load transfer, m/s^2
-Z, ZD, TH, THD, ZUF, ZUFD, ZUR, ZURD = range(16, 24)
-STATE_SIZE = 24
+WHEELS = 4  # FL, FR, RL, RR: the order of every per-wheel block
 
-# Parameter vector layout.
-(P_M, P_G, P_H, P_LF, P_LR, P_L, P_TW, P_IZZ, P_IYY, P_IW, P_RW, P_MS, P_MUF, P_MUR,
- P_DRAG, P_FROLL, P_KY, P_VEPS, P_CAF, P_CAR, P_KSF, P_KSR, P_CSF, P_CSR, P_KTF, P_KTR,
- P_TAU_LT, P_ROLL_F, P_TAU_B, P_RATE_B, P_TMAX, P_STATIC_F, P_STATIC_R, P_MAX_SUBSTEP,
- P_STIFFNESS, P_HEUN, P_HALF_CAR, P_LINEAR) = range(38)
-P_WHEEL_X = 38     # 38..41 wheel x positions (FL, FR, RL, RR), m
-P_WHEEL_Y = 42     # 42..45 wheel y positions, m
-P_SIZE = 46
+# state y, docs/model.md sections 4-6 (SI units); the suspension states last, so that the
+# quasi-static car integrates only y[:Z]
+_slots = Slots(globals())
+X, Y, PSI = _slots.take(3)             # odom position (m) and yaw psi (rad)
+VX, VY, R = _slots.take(3)             # base_link velocities v_x, v_y (m/s), yaw rate r (rad/s)
+OMEGA = _slots.block(WHEELS)           # wheel spin omega_i, rad/s
+TORQUE = _slots.block(WHEELS)          # applied brake torque T_b,i, N m (the actuator's state)
+AX_F, AY_F = _slots.take(2)            # lagged a_x, a_y feeding the load transfer (Eq. 25), m/s^2
+Z, ZD, TH, THD = _slots.take(4)        # half-car heave z, z' and pitch theta, theta' (nose down)
+ZUF, ZUFD, ZUR, ZURD = _slots.take(4)  # unsprung front and rear z_u, z_u'
+STATE = _slots.layout("")
 
-# Road layout.
-SURFACE_SIZE = 5   # scale, C1, C2, C3, C4
-LEFT, RIGHT, AFTER = 0, SURFACE_SIZE, 2 * SURFACE_SIZE
-R_HAS_AFTER, R_CHANGE_X, R_BUMP_HEIGHT, R_BUMP_X, R_MAX_SLOPE = range(15, 20)
-ROAD_SIZE = 20
+# parameters p, packed by name by vehicle.VehicleModel
+_slots = Slots(globals())
+P_M, P_G, P_H = _slots.take(3)                 # mass m, gravity g, CG height h
+P_LF, P_LR, P_L, P_TW = _slots.take(4)         # l_f, l_r, wheelbase L, track t_w
+P_IZZ, P_IYY, P_IW, P_RW = _slots.take(4)      # I_zz, I_yy, wheel I_w and radius r_w
+P_MS, P_MUF, P_MUR = _slots.take(3)            # sprung, unsprung front and rear masses
+P_DRAG, P_FROLL = _slots.take(2)               # aerodynamic drag, rolling resistance
+P_KY, P_VEPS = _slots.take(2)                  # lateral force factor k_y, v_eps
+P_CAF, P_CAR = _slots.take(2)                  # cornering stiffnesses (linear lateral model)
+P_KSF, P_KSR, P_CSF, P_CSR = _slots.take(4)    # suspension springs and dampers
+P_KTF, P_KTR = _slots.take(2)                  # tyre vertical stiffnesses K_t
+P_TAU_LT, P_ROLL_F = _slots.take(2)            # load-transfer lag, front roll share
+P_TAU_B, P_RATE_B, P_TMAX = _slots.take(3)     # actuator tau_b, dT_max, T_b
+P_STATIC_F, P_STATIC_R = _slots.take(2)        # static axle loads, N
+P_MAX_SUBSTEP, P_STIFFNESS = _slots.take(2)    # the substep's bounds
+P_HEUN, P_HALF_CAR, P_LINEAR = _slots.take(3)  # switches, 1.0 or 0.0
+P_WHEEL_X = _slots.block(WHEELS)               # wheel positions x_i, m
+P_WHEEL_Y = _slots.block(WHEELS)               # y_i, m
+PARAMETERS = _slots.layout("P_")
 
-#: rows of the ``forces`` output of :func:`derivative`: 4 wheels (F_x, F_y wheel frame), then (a_x, a_y)
+# one surface of the road: its scale and Burckhardt's C1..C4 (Eq. 26)
+_slots = Slots(globals())
+S_SCALE, S_C1, S_C2, S_C3, S_C4 = _slots.take(5)
+SURFACE = _slots.layout("S_")
+
+# road: the surfaces left, right and after the change, then scalars
+_slots = Slots(globals())
+R_LEFT = _slots.block(SURFACE.size)
+R_RIGHT = _slots.block(SURFACE.size)
+R_AFTER = _slots.block(SURFACE.size)
+R_HAS_AFTER, R_CHANGE_X, R_BUMP_HEIGHT, R_BUMP_X, R_MAX_SLOPE = _slots.take(5)
+ROAD = _slots.layout("R_")
+
+STATE_SIZE, P_SIZE, SURFACE_SIZE, ROAD_SIZE = STATE.size, PARAMETERS.size, SURFACE.size, ROAD.size
+
+#: rows of the ``forces`` output of :func:`derivative`: 4 wheels (F_x, F_y wheel frame),
+#: then (a_x, a_y)
 FORCE_ROWS = 5
 
 
@@ -53,8 +84,8 @@ FORCE_ROWS = 5
 def surface_offset(road, wheel, x_m):
     """Where in ``road`` the surface under ``wheel`` at longitudinal position ``x_m`` starts."""
     if road[R_HAS_AFTER] > 0.0 and x_m >= road[R_CHANGE_X]:
-        return AFTER
-    return LEFT if wheel % 2 == 0 else RIGHT
+        return R_AFTER
+    return R_LEFT if wheel % 2 == 0 else R_RIGHT
 
 
 @njit(cache=True)
@@ -121,7 +152,8 @@ def derivative(y, command, steer_rad, p, road, dy, forces):
         if omega < 0.0:
             omega = 0.0
         k = surface_offset(road, i, y[X] + xi * cos_psi - yi * sin_psi)
-        scale, c1, c2, c3, c4 = road[k], road[k + 1], road[k + 2], road[k + 3], road[k + 4]
+        scale, c1, c2, c3, c4 = (road[k + S_SCALE], road[k + S_C1], road[k + S_C2], road[k + S_C3],
+                                 road[k + S_C4])
         fz = fz_all[i]
         v_w = math.hypot(vwx, vwy)
         denominator = v_w if v_w > v_eps else v_eps
@@ -130,7 +162,8 @@ def derivative(y, command, steer_rad, p, road, dy, forces):
             s_abs = s_x if s_x >= 0.0 else -s_x
             if s_abs > 1.0:
                 s_abs = 1.0
-            mu = scale * (c1 * (1.0 - math.exp(-c2 * s_abs)) - c3 * s_abs) * math.exp(-c4 * s_abs * v_w)
+            mu = (scale * (c1 * (1.0 - math.exp(-c2 * s_abs)) - c3 * s_abs)
+                  * math.exp(-c4 * s_abs * v_w))
             fxw = -mu * fz if s_x >= 0.0 else mu * fz
             c_a = p[P_CAF] if i < 2 else p[P_CAR]
             fyw = -c_a * math.atan2(vwy, vwx if vwx > v_eps else v_eps)
@@ -142,7 +175,8 @@ def derivative(y, command, steer_rad, p, road, dy, forces):
                 gain = scale * (c1 * c2 - c3) * fz
             else:
                 sc = s if s < 1.0 else 1.0  # Eq. 26 holds on [0, 1]; full slide beyond
-                gain = scale * (c1 * (1.0 - math.exp(-c2 * sc)) - c3 * sc) * math.exp(-c4 * sc * v_w) / s * fz
+                gain = (scale * (c1 * (1.0 - math.exp(-c2 * sc)) - c3 * sc)
+                        * math.exp(-c4 * sc * v_w) / s * fz)
             fxw = -gain * s_x
             fyw = -k_y * gain * s_y
         if i < 2:
@@ -238,7 +272,8 @@ def advance(y0, command, steer_rad, period_s, p, road):
     size = STATE_SIZE if p[P_HALF_CAR] > 0.0 else Z  # quasi-static: no suspension states
     y = y0.copy()
     stage = y0.copy()
-    k1, k2, k3, k4 = np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE), np.empty(STATE_SIZE)
+    k1, k2 = np.empty(STATE_SIZE), np.empty(STATE_SIZE)
+    k3, k4 = np.empty(STATE_SIZE), np.empty(STATE_SIZE)
     forces = np.empty((FORCE_ROWS, 2))
     heun = p[P_HEUN] > 0.0
     for _ in range(n):

@@ -2,7 +2,7 @@
 
 One implementation of the physics, used by the in-process engine and by the plant
 node alike (so the two agree bit for bit): the equations below, compiled from
-:mod:`.kernel`; this module gives them their parameters by name.  Equations (MODEL.md
+:mod:`.kernel`; this module gives them their parameters by name.  Equations (docs/model.md
 sections 3-6):
 
 Body, base_link axes (x forward, y left), Eq. 9 generalised to four wheels::
@@ -42,15 +42,36 @@ distance by about 1e-6 (relative), see test/test_accuracy.py.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Sequence
 
 import numpy as np
 
 from . import kernel
-from .kernel import (AX_F, AY_F, OMEGA, PSI, STATE_SIZE, TH, THD, TORQUE, VX, VY, X, Y, Z,  # noqa: F401
-                     ZD, ZUF, ZUFD, ZUR, ZURD, R)
+
+# the state's indices (declared in kernel.STATE), for the plant and the tests to import here
+from .kernel import (  # noqa: F401
+    AX_F,
+    AY_F,
+    OMEGA,
+    PSI,
+    STATE_SIZE,
+    TH,
+    THD,
+    TORQUE,
+    VX,
+    VY,
+    ZD,
+    ZUF,
+    ZUFD,
+    ZUR,
+    ZURD,
+    R,
+    X,
+    Y,
+    Z,
+)
 from .params import Config, Scenario
 from .tyre import Surface
 
@@ -70,7 +91,7 @@ class Road:
     bump_position_m: float
 
     @classmethod
-    def for_scenario(cls, config: Config, scenario: Scenario) -> "Road":
+    def for_scenario(cls, config: Config, scenario: Scenario) -> Road:
         def surface(name: str) -> Surface:
             return Surface.from_params(config.surfaces[name])
 
@@ -84,22 +105,52 @@ class Road:
         return max(s.slope_at_zero() for s in (self.left, self.right, self.after) if s is not None)
 
     def as_array(self) -> np.ndarray:
-        """The kernel's road layout (:mod:`.kernel`)."""
-        out = np.zeros(kernel.ROAD_SIZE)
-        for offset, s in ((kernel.LEFT, self.left), (kernel.RIGHT, self.right), (kernel.AFTER, self.after)):
-            if s is not None:
-                out[offset:offset + kernel.SURFACE_SIZE] = (s.scale, s.c1, s.c2, s.c3, s.c4)
-        out[kernel.R_HAS_AFTER] = 1.0 if self.after is not None else 0.0
-        out[kernel.R_CHANGE_X] = self.change_x_m
-        out[kernel.R_BUMP_HEIGHT] = self.bump_height_m
-        out[kernel.R_BUMP_X] = self.bump_position_m
-        out[kernel.R_MAX_SLOPE] = self.max_slope
-        return out
+        """The kernel's road layout (:data:`.kernel.ROAD`)."""
+        def surface(s: Surface | None) -> np.ndarray:
+            if s is None:  # no change of surface: never read
+                return np.zeros(kernel.SURFACE.size)
+            return kernel.SURFACE.pack({"SCALE": s.scale, "C1": s.c1, "C2": s.c2, "C3": s.c3,
+                                        "C4": s.c4})
+
+        return kernel.ROAD.pack({
+            "LEFT": surface(self.left), "RIGHT": surface(self.right), "AFTER": surface(self.after),
+            "HAS_AFTER": 1.0 if self.after is not None else 0.0, "CHANGE_X": self.change_x_m,
+            "BUMP_HEIGHT": self.bump_height_m, "BUMP_X": self.bump_position_m,
+            "MAX_SLOPE": self.max_slope,
+        })
 
     def surface_at(self, wheel: int, x_m: float) -> Surface:
         if self.after is not None and x_m >= self.change_x_m:
             return self.after
         return self.left if wheel % 2 == 0 else self.right
+
+
+def plant_parameters(config: Config, half_car: bool) -> dict:
+    """The values of the kernel's parameters (:data:`.kernel.PARAMETERS`) by name."""
+    v, t, s, a = config.vehicle, config.tyre, config.suspension, config.actuator
+    positions = v.wheel_positions()
+    return {
+        "M": v.mass_kg, "G": v.gravity_mps2, "H": v.cg_height_m,
+        "LF": v.cg_to_front_axle_m, "LR": v.cg_to_rear_axle_m, "L": v.wheelbase_m,
+        "TW": v.track_width_m, "IZZ": v.yaw_inertia_kgm2, "IYY": v.pitch_inertia_kgm2,
+        "IW": v.wheel_inertia_kgm2, "RW": v.wheel_radius_m, "MS": v.sprung_mass_kg,
+        "MUF": v.unsprung_mass_front_kg, "MUR": v.unsprung_mass_rear_kg,
+        "DRAG": v.drag_coefficient_ns2pm2, "FROLL": v.rolling_resistance,
+        "KY": t.lateral_force_factor, "VEPS": t.min_slip_speed_mps,
+        "CAF": t.cornering_stiffness_front_npr, "CAR": t.cornering_stiffness_rear_npr,
+        "KSF": s.stiffness_front_npm, "KSR": s.stiffness_rear_npm,
+        "CSF": s.damping_front_nspm, "CSR": s.damping_rear_nspm,
+        "KTF": s.tyre_stiffness_front_npm, "KTR": s.tyre_stiffness_rear_npm,
+        "TAU_LT": s.load_transfer_filter_s, "ROLL_F": s.front_roll_share,
+        "TAU_B": a.time_constant_s, "RATE_B": a.rate_limit_nmps, "TMAX": a.max_torque_nm,
+        # static axle loads m g l_r / L and m g l_f / L (Eq. 25 at a_x = 0)
+        "STATIC_F": v.mass_kg * v.gravity_mps2 * v.cg_to_rear_axle_m / v.wheelbase_m,
+        "STATIC_R": v.mass_kg * v.gravity_mps2 * v.cg_to_front_axle_m / v.wheelbase_m,
+        "MAX_SUBSTEP": config.sim.max_substep_s, "STIFFNESS": config.sim.stiffness_step_factor,
+        "HEUN": float(config.sim.integrator == "heun"), "HALF_CAR": float(half_car),
+        "LINEAR": float(t.lateral_model == "linear"),
+        "WHEEL_X": [xi for xi, _ in positions], "WHEEL_Y": [yi for _, yi in positions],
+    }
 
 
 class VehicleModel:
@@ -114,32 +165,7 @@ class VehicleModel:
         self.positions = v.wheel_positions()
         self.rw, self.v_eps = v.wheel_radius_m, t.min_slip_speed_mps
         self.t_max = a.max_torque_nm
-        p = np.zeros(kernel.P_SIZE)
-        values = {
-            kernel.P_M: v.mass_kg, kernel.P_G: v.gravity_mps2, kernel.P_H: v.cg_height_m,
-            kernel.P_LF: v.cg_to_front_axle_m, kernel.P_LR: v.cg_to_rear_axle_m, kernel.P_L: v.wheelbase_m,
-            kernel.P_TW: v.track_width_m, kernel.P_IZZ: v.yaw_inertia_kgm2, kernel.P_IYY: v.pitch_inertia_kgm2,
-            kernel.P_IW: v.wheel_inertia_kgm2, kernel.P_RW: v.wheel_radius_m, kernel.P_MS: v.sprung_mass_kg,
-            kernel.P_MUF: v.unsprung_mass_front_kg, kernel.P_MUR: v.unsprung_mass_rear_kg,
-            kernel.P_DRAG: v.drag_coefficient_ns2pm2, kernel.P_FROLL: v.rolling_resistance,
-            kernel.P_KY: t.lateral_force_factor, kernel.P_VEPS: t.min_slip_speed_mps,
-            kernel.P_CAF: t.cornering_stiffness_front_npr, kernel.P_CAR: t.cornering_stiffness_rear_npr,
-            kernel.P_KSF: s.stiffness_front_npm, kernel.P_KSR: s.stiffness_rear_npm,
-            kernel.P_CSF: s.damping_front_nspm, kernel.P_CSR: s.damping_rear_nspm,
-            kernel.P_KTF: s.tyre_stiffness_front_npm, kernel.P_KTR: s.tyre_stiffness_rear_npm,
-            kernel.P_TAU_LT: s.load_transfer_filter_s, kernel.P_ROLL_F: s.front_roll_share,
-            kernel.P_TAU_B: a.time_constant_s, kernel.P_RATE_B: a.rate_limit_nmps, kernel.P_TMAX: a.max_torque_nm,
-            kernel.P_STATIC_F: v.mass_kg * v.gravity_mps2 * v.cg_to_rear_axle_m / v.wheelbase_m,
-            kernel.P_STATIC_R: v.mass_kg * v.gravity_mps2 * v.cg_to_front_axle_m / v.wheelbase_m,
-            kernel.P_MAX_SUBSTEP: config.sim.max_substep_s, kernel.P_STIFFNESS: config.sim.stiffness_step_factor,
-            kernel.P_HEUN: float(config.sim.integrator == "heun"), kernel.P_HALF_CAR: float(self.half_car),
-            kernel.P_LINEAR: float(t.lateral_model == "linear"),
-        }
-        for index, value in values.items():
-            p[index] = value
-        for i, (xi, yi) in enumerate(self.positions):
-            p[kernel.P_WHEEL_X + i], p[kernel.P_WHEEL_Y + i] = xi, yi
-        self.parameters = p
+        self.parameters = kernel.PARAMETERS.pack(plant_parameters(config, self.half_car))
         self.road_array = road.as_array()
         self._loads = np.empty(4)
         self._slip = np.empty(4)
@@ -148,8 +174,10 @@ class VehicleModel:
     # ------------------------------------------------------------------ loads
     def normal_loads(self, y: Sequence[float]) -> tuple[float, float, float, float]:
         """F_z of FL, FR, RL, RR (N), never negative (a lifted wheel carries nothing)."""
-        kernel.normal_loads(np.asarray(y, dtype=np.float64), self.parameters, self.road_array, self._loads)
-        return tuple(self._loads.tolist())
+        kernel.normal_loads(np.asarray(y, dtype=np.float64), self.parameters, self.road_array,
+                            self._loads)
+        fl, fr, rl, rr = self._loads.tolist()
+        return fl, fr, rl, rr
 
     # ------------------------------------------------------------- derivative
     def derivative(self, y: Sequence[float], brake_command_nm: Sequence[float], steer_rad: float,
@@ -159,8 +187,9 @@ class VehicleModel:
         a list, the wheel-frame (F_x, F_y) of each tyre and the body (a_x, a_y) are appended."""
         dy = np.empty(STATE_SIZE)
         forces = np.empty((kernel.FORCE_ROWS, 2))
-        kernel.derivative(np.asarray(y, dtype=np.float64), np.asarray(brake_command_nm, dtype=np.float64),
-                          float(steer_rad), self.parameters, self.road_array, dy, forces)
+        kernel.derivative(np.asarray(y, dtype=np.float64),
+                          np.asarray(brake_command_nm, dtype=np.float64), float(steer_rad),
+                          self.parameters, self.road_array, dy, forces)
         if out_forces is not None:
             out_forces.extend(tuple(row) for row in forces.tolist())
         return dy.tolist()
@@ -168,7 +197,8 @@ class VehicleModel:
     # ------------------------------------------------------------- integrate
     def substeps(self, y: Sequence[float], period_s: float) -> int:
         """How many substeps ``period_s`` needs at this state for stable wheel spin."""
-        return int(kernel.substeps(np.asarray(y, dtype=np.float64), period_s, self.parameters, self.road_array))
+        return int(kernel.substeps(np.asarray(y, dtype=np.float64), period_s, self.parameters,
+                                   self.road_array))
 
     def advance(self, y: Sequence[float], brake_command_nm: Sequence[float], steer_rad: float,
                 period_s: float) -> list[float]:
@@ -179,16 +209,18 @@ class VehicleModel:
                               self.parameters, self.road_array).tolist()
 
     # --------------------------------------------------------------- helpers
-    def initial_state(self, speed_mps: float, lateral_mps: float = 0.0, yaw_rate_rps: float = 0.0) -> list[float]:
+    def initial_state(self, speed_mps: float, lateral_mps: float = 0.0,
+                      yaw_rate_rps: float = 0.0) -> list[float]:
         """Rolling freely at the given body velocities, loads and suspension at equilibrium."""
         y = [0.0] * STATE_SIZE
         y[VX], y[VY], y[R] = speed_mps, lateral_mps, yaw_rate_rps
-        for i, (xi, yi) in enumerate(self.positions):
+        for i, (_, yi) in enumerate(self.positions):
             y[OMEGA + i] = (speed_mps - yaw_rate_rps * yi) / self.rw
         y[AY_F] = speed_mps * yaw_rate_rps  # steady turn: a_y = v r
         return y
 
     def true_slip(self, y: Sequence[float], steer_rad: float) -> list[float]:
         """Longitudinal slip s_x of each wheel (the physics' own value, for diagnostics)."""
-        kernel.true_slip(np.asarray(y, dtype=np.float64), float(steer_rad), self.parameters, self._slip)
+        kernel.true_slip(np.asarray(y, dtype=np.float64), float(steer_rad), self.parameters,
+                         self._slip)
         return self._slip.tolist()
