@@ -9,13 +9,11 @@ the bag's ``diagnostics/events`` (or the caller) holds the plant's fallback even
 
 Streaming, in bounded memory: the bag is read once, message by message
 (:meth:`BagReader.raw_messages`), and each message's few float64 go straight into a
-compact ``array('d')`` per topic; no list of messages or decoded objects is kept.  A
-200 s run (200 000 steps, 2.4 million messages) needs about two of its series' size
-(52 float64 a step, 83 MB) at the peak, where decoding every message first took 2 GB.
-The CDR payloads are decoded here with ``struct`` (little and big endian), checked
-field by field against the layouts of their types; the byte prefix before the
-numbers (encapsulation, frame id, array layout) is the same in every message of a
-topic, so after the first message a prefix comparison and one ``unpack_from`` do.
+compact ``array('d')`` per topic (:class:`~abgs_ros.io.bag_decode.TopicTrack`, which
+decodes the CDR payloads with ``struct``); no list of messages or decoded objects is
+kept.  A 200 s run (200 000 steps, 2.4 million messages) needs about two of its
+series' size (52 float64 a step, 83 MB) at the peak, where decoding every message
+first took 2 GB.
 
 Damage: :func:`read_bag` reads only what is readable and says, in
 :attr:`BagSeries.problems`, everything that makes the bag not whole: the reader's
@@ -32,7 +30,6 @@ from __future__ import annotations
 
 import json
 import struct
-from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,8 +38,8 @@ import numpy as np
 from ..model.params import Config
 from ..sim.timeseries import COLUMNS, TimeSeries
 from .bag import BagError, BagReader
+from .bag_decode import NS, BadMessage, TopicTrack, bag_name, decode_string
 
-NS = 1_000_000_000
 _COL = {name: j for j, name in enumerate(COLUMNS)}
 
 
@@ -91,119 +88,6 @@ def _name(topic: str) -> str:
     return topic if topic == "/clock" else topic.lstrip("/")
 
 
-def _bag_name(name: str) -> str:
-    return name if name.startswith("/") else "/" + name
-
-
-class _Bad(ValueError):
-    """A message that does not decode as its type."""
-
-
-_ENDIAN = {b"\x00\x00": ">", b"\x00\x01": "<"}  # CDR_BE, CDR_LE encapsulation
-
-
-def _endian(data: bytes) -> str:
-    e = _ENDIAN.get(bytes(data[:2]))
-    if e is None:
-        raise _Bad(f"encapsulation {bytes(data[:2]).hex()} is not plain CDR")
-    return e
-
-
-def _align(pos: int, n: int) -> int:
-    return pos + (-(pos - 4) % n)  # CDR aligns relative to the end of the 4-byte header
-
-
-class _Track:
-    """One topic being read: its kept values, appended to an ``array('d')``."""
-
-    def __init__(self, name: str, type_name: str, size: int, keep: tuple[int, ...], cols: list[int],
-                 period_ns: int):
-        self.name, self.type_name, self.size = name, type_name, size
-        self.keep, self.cols = keep, cols
-        self.values: array | None = array("d")
-        self.count = 0
-        self.stopped: str | None = None  # why the rest of this topic is not read
-        self.period_ns = period_ns
-        kind = type_name.rsplit("/", 1)[-1]
-        self.stamped = kind.endswith("Stamped") or kind == "Clock"
-        self._layout = {"Clock": self._layout_clock, "Float64MultiArray": self._layout_array,
-                        "Float64": self._layout_float}.get(kind, self._layout_stamped)
-        # the layout of the last message decoded: header bytes, the fixed bytes from
-        # ``start`` to ``offset`` (frame id, array layout), total length, unpackers
-        self._head = b""
-        self._fixed = b""
-        self._start = self._offset = 0
-        self._length = -1
-        self._stamp = self._unpack = None
-        self._all = len(keep) == size
-
-    def add(self, data: bytes) -> None:
-        if self.stopped:
-            return
-        try:
-            if not (len(data) == self._length and data.startswith(self._head)
-                    and data.startswith(self._fixed, self._start)):
-                self._layout(data)  # the first message, or one laid out otherwise
-            if self.stamped:
-                sec, nanosec = self._stamp(data, 4)
-                if sec * NS + nanosec != self.count * self.period_ns:
-                    raise _Bad(f"stamped {sec * NS + nanosec} ns, where step {self.count} is at "
-                               f"{self.count * self.period_ns} ns (messages missing before it, or "
-                               f"a control period other than the configuration's)")
-            if self.keep:
-                v = self._unpack(data, self._offset)
-                self.values.extend(v if self._all else [v[i] for i in self.keep])
-        except (_Bad, struct.error) as exc:
-            self.stopped = (f"message {self.count} on {_bag_name(self.name)}: {exc}; that topic is "
-                            f"read up to step {self.count}")
-            return
-        self.count += 1
-
-    def _set(self, data: bytes, endian: str, start: int, offset: int, n: int) -> None:
-        if n != self.size:
-            raise _Bad(f"{n} values, not {self.size}")
-        if len(data) != offset + 8 * n:
-            raise _Bad(f"{len(data)} bytes where the layout has {offset + 8 * n}")
-        self._head, self._fixed = bytes(data[:4]), bytes(data[start:offset])
-        self._start, self._offset, self._length = start, offset, len(data)
-        self._stamp = struct.Struct(endian + "iI").unpack_from
-        self._unpack = struct.Struct(f"{endian}{n}d").unpack_from
-
-    def _layout_clock(self, data: bytes) -> None:
-        self._set(data, _endian(data), 12, 12, 0)
-
-    def _layout_float(self, data: bytes) -> None:
-        self._set(data, _endian(data), 4, 4, 1)  # a float64 right after the header
-
-    def _layout_stamped(self, data: bytes) -> None:
-        e = _endian(data)
-        (length,) = struct.unpack_from(e + "I", data, 12)  # after the stamp: the frame id
-        if 16 + length > len(data):
-            raise _Bad("the frame id runs past the end")
-        offset = _align(16 + length, 8)
-        self._set(data, e, 12, offset, (len(data) - offset) // 8)
-
-    def _layout_array(self, data: bytes) -> None:
-        e = _endian(data)
-        u32 = struct.Struct(e + "I").unpack_from
-        (n_dim,) = u32(data, 4)
-        pos = 8
-        if n_dim > 16:
-            raise _Bad(f"{n_dim} layout dimensions")
-        for _ in range(n_dim):
-            (length,) = u32(data, _align(pos, 4))
-            pos = _align(_align(pos, 4) + 4 + length, 4) + 8  # label, size, stride
-        pos = _align(pos, 4) + 4  # data_offset
-        (n,) = u32(data, pos)
-        self._set(data, e, 4, _align(pos + 4, 8), n)
-
-
-def _string(data: bytes) -> str:
-    e = _endian(data)
-    (length,) = struct.unpack_from(e + "I", data, 4)
-    return bytes(data[8:8 + length]).rstrip(b"\x00").decode()
-
-
 @dataclass
 class BagSeries:
     """What :func:`read_bag` read: the series and what is wrong with the bag."""
@@ -234,6 +118,7 @@ class BagSeries:
 
 
 def count_mismatch(what: str, listed: dict[str, int], read: dict[str, int]) -> str | None:
+    """One sentence on the topics whose ``listed`` and ``read`` counts differ, or None."""
     differ = [t for t in sorted(set(listed) | set(read)) if listed.get(t, 0) != read.get(t, 0)]
     if not differ:
         return None
@@ -252,48 +137,13 @@ def read_bag(path: Path, config: Config, fallback_controllers: set[str] | None =
     """
     path = Path(path)
     reader = BagReader(path)
-    period_ns = round(config.sim.control_period_s * NS)
     info = reader.topics()
     planned = reader.summary_counts()  # what the writer said it wrote
-    known = {**PLANT_TOPICS, **CONTROLLER_TOPICS}
-    present = {_name(t): t for t in info}
-    if not set(known) & set(present) and not reader.problems:  # a damaged one may have lost them
-        raise BagError(f"{path}: none of the per-step topics of a graph run "
-                       f"(it has {', '.join(sorted(info)) or 'no topics'})")
     problems: list[str] = []
-    tracks: dict[str, _Track] = {}
-    absent = [_bag_name(n) for n in PLANT_TOPICS if n not in present]
-    if absent:
-        problems.append(f"the plant's per-step topics {', '.join(absent)} are not in the bag")
-    for name, (type_name, size, keep, cols) in known.items():
-        if name not in present:
-            continue
-        got = info[present[name]].type_name
-        if got != type_name:
-            problems.append(f"{present[name]} has type {got}, not {type_name}; not read")
-            continue
-        tracks[present[name]] = _Track(name, type_name, size, keep, cols, period_ns)
-    events: list[dict] = []
-    statuses: list[dict] = []
-    wanted = set(tracks) | {t for t in info if _name(t) in (EVENTS, RUN_STATUS)}
-    for topic, data, _ in reader.raw_messages(wanted):
-        track = tracks.get(topic)
-        if track is not None:
-            track.add(data)
-            continue
-        try:
-            payload = json.loads(_string(data))
-        except (ValueError, struct.error, _Bad):
-            continue  # a status message we cannot read says nothing either way
-        if isinstance(payload, dict):
-            (events if _name(topic) == EVENTS else statuses).append(payload)
+    tracks = _tracks(path, reader, info, round(config.sim.control_period_s * NS), problems)
+    events, statuses = _read_messages(reader, info, tracks)
     custom = reader.custom_data()
-    # a domain shared by several graphs: only this run's status and events count
-    run_id = custom.get("abgs_run_id")
-    ours = [p for p in statuses if run_id is None or p.get("run_id") in (None, run_id)]
-    events = [e for e in events if run_id is None or e.get("run_id") in (None, run_id)]
-    finished = [p for p in ours if p.get("state") == "finished"]
-    status = finished[-1] if finished else ours[-1] if ours else {}
+    events, status = _this_run(custom.get("abgs_run_id"), events, statuses)
 
     stopped_early = bool(reader.problems)  # then counts at the cut differ by nature
     problems[:0] = reader.problems
@@ -308,7 +158,85 @@ def read_bag(path: Path, config: Config, fallback_controllers: set[str] | None =
         counts[topic] = track.count  # decoded whole, up to the first unreadable one
         if track.stopped:
             problems.append(track.stopped)
-    # ----- what the bag says it holds
+    listed = _check_stated_counts(reader, planned, read_counts, stopped_early, problems)
+    steps, most = _plant_steps(tracks, read_counts, stopped_early, problems)
+    plant_names = {bag_name(n) for n in PLANT_TOPICS}
+    claims = [*(n for t, n in (planned or {}).items() if t in plant_names),
+              *(n for t, n in listed.items() if t in plant_names)]
+    if status.get("state") == "finished" and isinstance(status.get("steps"), int):
+        claims.append(status["steps"])
+    fallback = {str(e.get("controller")) for e in events if e.get("kind") == "fallback"}
+    fallback |= set(fallback_controllers or ())
+    steps, notes = _controller_steps(tracks, steps, most, read_counts, fallback, stopped_early,
+                                     problems)
+    # what the run had: what the writer, metadata.yaml or the plant said; else, for a file
+    # read to its end, what was read; for a cut one, nothing known
+    expected = max(claims + [steps]) if claims or not stopped_early else None
+    series = _assemble(tracks, steps, config)
+    return BagSeries(series, steps, expected, counts, problems, notes, custom, fallback)
+
+
+def _tracks(path: Path, reader: BagReader, info: dict, period_ns: int,
+            problems: list[str]) -> dict[str, TopicTrack]:
+    """A track per per-step topic in ``info`` (the reader's topics), by bag topic; a
+    missing plant topic or a topic of another type is a problem.  BagError when the bag
+    has none of them."""
+    known = {**PLANT_TOPICS, **CONTROLLER_TOPICS}
+    present = {_name(t): t for t in info}
+    if not set(known) & set(present) and not reader.problems:  # a damaged one may have lost them
+        raise BagError(f"{path}: none of the per-step topics of a graph run "
+                       f"(it has {', '.join(sorted(info)) or 'no topics'})")
+    tracks: dict[str, TopicTrack] = {}
+    absent = [bag_name(n) for n in PLANT_TOPICS if n not in present]
+    if absent:
+        problems.append(f"the plant's per-step topics {', '.join(absent)} are not in the bag")
+    for name, (type_name, size, keep, cols) in known.items():
+        if name not in present:
+            continue
+        got = info[present[name]].type_name
+        if got != type_name:
+            problems.append(f"{present[name]} has type {got}, not {type_name}; not read")
+            continue
+        tracks[present[name]] = TopicTrack(name, type_name, size, keep, cols, period_ns)
+    return tracks
+
+
+def _read_messages(reader: BagReader, info: dict,
+                   tracks: dict[str, TopicTrack]) -> tuple[list, list]:
+    """One pass over the bag: per-step messages into their tracks; the JSON payloads of
+    the events and run status topics returned, (events, statuses)."""
+    events: list[dict] = []
+    statuses: list[dict] = []
+    wanted = set(tracks) | {t for t in info if _name(t) in (EVENTS, RUN_STATUS)}
+    for topic, data, _ in reader.raw_messages(wanted):
+        track = tracks.get(topic)
+        if track is not None:
+            track.add(data)
+            continue
+        try:
+            payload = json.loads(decode_string(data))
+        except (ValueError, struct.error, BadMessage):
+            continue  # a status message we cannot read says nothing either way
+        if isinstance(payload, dict):
+            (events if _name(topic) == EVENTS else statuses).append(payload)
+    return events, statuses
+
+
+def _this_run(run_id: str | None, events: list[dict], statuses: list[dict]) -> tuple[list, dict]:
+    """(this run's events, its last status: the last "finished" one if any, else {})."""
+    # a domain shared by several graphs: only this run's status and events count
+    ours = [p for p in statuses if run_id is None or p.get("run_id") in (None, run_id)]
+    events = [e for e in events if run_id is None or e.get("run_id") in (None, run_id)]
+    finished = [p for p in ours if p.get("state") == "finished"]
+    status = finished[-1] if finished else ours[-1] if ours else {}
+    return events, status
+
+
+def _check_stated_counts(reader: BagReader, planned: dict[str, int] | None,
+                         read_counts: dict[str, int], stopped_early: bool,
+                         problems: list[str]) -> dict[str, int]:
+    """Compare what the file's summary and metadata.yaml say the bag holds with what was
+    read, each difference a problem; returns metadata.yaml's counts ({} if none)."""
     if planned is None:
         if not stopped_early:
             problems.append("the file has no summary section, so its message counts cannot be "
@@ -331,7 +259,13 @@ def read_bag(path: Path, config: Config, fallback_controllers: set[str] | None =
             problem = count_mismatch("metadata.yaml", listed, read_counts)
             if problem:
                 problems.append(problem)
-    # ----- steps: those every plant topic has whole
+    return listed
+
+
+def _plant_steps(tracks: dict[str, TopicTrack], read_counts: dict[str, int],
+                 stopped_early: bool, problems: list[str]) -> tuple[int, int]:
+    """(steps every plant topic has whole, the most messages a plant topic has); unequal
+    plant topics in a bag read to its end are a problem."""
     plant = {t: tr for t, tr in tracks.items() if tr.name in PLANT_TOPICS}
     steps = min(tr.count for tr in plant.values()) if len(plant) == len(PLANT_TOPICS) else 0
     in_file = {t: read_counts.get(t, 0) for t in plant}  # messages, decodable or not
@@ -340,13 +274,15 @@ def read_bag(path: Path, config: Config, fallback_controllers: set[str] | None =
         short = ", ".join(f"{t} {n}" for t, n in in_file.items() if n != most)
         problems.append(f"the plant's per-step topics have unequal counts ({short}; the others "
                         f"{most})")
-    plant_names = {_bag_name(n) for n in PLANT_TOPICS}
-    claims = [*(n for t, n in (planned or {}).items() if t in plant_names),
-              *(n for t, n in listed.items() if t in plant_names)]
-    if status.get("state") == "finished" and isinstance(status.get("steps"), int):
-        claims.append(status["steps"])
-    fallback = {str(e.get("controller")) for e in events if e.get("kind") == "fallback"}
-    fallback |= set(fallback_controllers or ())
+    return steps, most
+
+
+def _controller_steps(tracks: dict[str, TopicTrack], steps: int, most: int,
+                      read_counts: dict[str, int], fallback: set[str], stopped_early: bool,
+                      problems: list[str]) -> tuple[int, list[str]]:
+    """(steps, notes) with the controllers' topics: one the plant's fallback replaced
+    (a fallback event names its controller) is a note and leaves the steps as they are;
+    any other shortfall is a problem and cuts the steps to it."""
     controllers = {t: tr for t, tr in tracks.items() if tr.name in CONTROLLER_TOPICS}
     replaced = {t for t, tr in controllers.items()
                 if PUBLISHER[tr.name] in fallback and not tr.stopped and tr.count < steps}
@@ -361,14 +297,10 @@ def read_bag(path: Path, config: Config, fallback_controllers: set[str] | None =
     notes = [f"{t}: {tr.count} of {steps} steps; {PUBLISHER[tr.name]} stopped answering and the "
              f"plant's fallback stands in from step {tr.count}"
              for t, tr in controllers.items() if t in replaced and tr.count < steps]
-    # what the run had: what the writer, metadata.yaml or the plant said; else, for a file
-    # read to its end, what was read; for a cut one, nothing known
-    expected = max(claims + [steps]) if claims or not stopped_early else None
-    series = _assemble(tracks, steps, config)
-    return BagSeries(series, steps, expected, counts, problems, notes, custom, fallback)
+    return steps, notes
 
 
-def _assemble(tracks: dict[str, _Track], steps: int, config: Config) -> TimeSeries:
+def _assemble(tracks: dict[str, TopicTrack], steps: int, config: Config) -> TimeSeries:
     """The (columns, steps) array from the tracks, freeing each topic's values once
     copied: the peak is about one series plus the largest topic, not two series."""
     data = np.empty((len(COLUMNS), steps), dtype=np.float64)  # pages come as they are written

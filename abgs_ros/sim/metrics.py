@@ -1,4 +1,4 @@
-"""Run metrics (MODEL.md section 8, DESIGN.md section 6), computed from a time series.
+"""Run metrics (docs/design.md section 6, docs/model.md section 8), computed from a time series.
 
 Heading change: yaw at the stop minus the yaw the intended path has there
 (``max_heading_error_deg`` is the largest such difference on the way).
@@ -66,75 +66,30 @@ def intended_path(a: dict, onset: int, wheelbase_m: float, k_us: float) -> tuple
 
 def compute_metrics(config: Config, scenario_name: str, mode: str, engine: str,
                     series: TimeSeries, wall_time_s: float) -> dict:
+    """The metrics of one run, as metrics.json holds them (keys in this order): the stop,
+    the path and yaw against the driver's intent, the ideal and oracle limits, slip and
+    torque, the suspension's response to a road step, and the run's size and speed."""
     sc = config.scenario(scenario_name)
     a = series.arrays()
     t = a["time_s"]
     steps = len(t)
-    period = config.sim.control_period_s
     sim_time = float(t[-1]) if steps else 0.0
     metrics: dict = {"scenario": scenario_name, "mode": mode, "engine": engine}
     driver = Driver.for_scenario(config, sc)
     k_us = driver.understeer_gradient
     wheelbase = config.vehicle.wheelbase_m
-    speed = np.hypot(a["vx_mps"], a["vy_mps"])
 
     # the series may end before the brakes come on (sim.max_duration_s): nothing to measure
     onset = int(np.searchsorted(t, sc.brake_onset_s - 1e-12)) if sc.brakes else steps
     if onset < steps:
-        stopped = speed[-1] < config.sim.stop_speed_mps
+        speed = np.hypot(a["vx_mps"], a["vy_mps"])
         xy = np.stack([a["x_m"], a["y_m"]], axis=1)
-        seg = np.hypot(*np.diff(xy[onset:], axis=0).T)
-        travelled = np.concatenate([[0.0], np.cumsum(seg)])
-        distance = float(travelled[-1])
-        stop_time = float(t[-1] - t[onset])
-        v_onset = float(speed[onset])
-        metrics.update(
-            stopped=bool(stopped),
-            stopping_distance_m=distance if stopped else None,
-            stopping_time_s=stop_time if stopped else None,
-            mean_decel_mps2=(v_onset / stop_time) if stopped and stop_time > 0 else None)
-        path, heading = intended_path(a, onset, wheelbase, k_us)
-        course0 = heading[0]
-        deviation = _distance_to_polyline(xy[onset:], path)
-        metrics["path_deviation_m"] = float(deviation.max()) if len(deviation) else 0.0
-        yaw0 = a["yaw_rad"][onset]
-        intended_yaw = yaw0 + (heading - heading[0])
-        heading_error = np.degrees(np.abs(a["yaw_rad"][onset:] - intended_yaw))
-        metrics["heading_change_deg"] = float(heading_error[-1])   # at the stop
-        metrics["max_heading_error_deg"] = float(heading_error.max())  # on the way
-        if sc.straight:
-            line_dir = np.array([math.cos(course0), math.sin(course0)])
-            rel = xy[onset:] - xy[onset]
-            lane = np.abs(rel[:, 0] * line_dir[1] - rel[:, 1] * line_dir[0])
-        else:
-            centre = np.array([0.0, sc.turn_radius_m])  # left turn from the origin, heading +x
-            lane = np.abs(np.hypot(*(xy[onset:] - centre).T) - sc.turn_radius_m)
-        metrics["lane_deviation_m"] = float(lane.max())
-        moving = speed[onset:] > 1.0
-        r_ref = speed[onset:] * a["steer_driver_rad"][onset:] / (wheelbase + k_us * speed[onset:] ** 2)
-        yaw_err = np.abs(a["yaw_rate_rps"][onset:] - r_ref)[moving]
-        metrics["max_yaw_rate_error_dps"] = float(np.degrees(yaw_err.max())) if yaw_err.size else 0.0
-        beta = np.abs(np.arctan2(a["vy_mps"][onset:], a["vx_mps"][onset:]))[moving]
-        metrics["max_sideslip_deg"] = float(np.degrees(beta.max())) if beta.size else 0.0
-        ideal = ideal_stop_for(config, sc)
-        oracle = oracle_stop(config, sc, start_x_m=float(a["x_m"][onset]))
-        metrics.update(ideal_stopping_distance_m=ideal.distance_m, ideal_stopping_time_s=ideal.time_s,
-                       oracle_stopping_distance_m=oracle.distance_m, oracle_stopping_time_s=oracle.time_s,
-                       braking_efficiency=(oracle.distance_m / distance) if stopped else None)
-        # slip: error against the controller's target while the car is above v_on
-        slip = series.wheels("slip_true")[onset:]
-        target = series.wheels("slip_target")[onset:]
-        controlled = a["vx_mps"][onset:] > config.slip.activation_speed_mps
-        braking = a["request_nm_fl"][onset:] >= 0.999 * sc.brake_request_nm
-        window = controlled & braking
-        if window.any():
-            err = slip[window] - target[window]
-            metrics["slip_rms_error"] = [float(v) for v in np.sqrt(np.mean(err ** 2, axis=0))]
-        else:
-            metrics["slip_rms_error"] = [None] * 4
-        metrics["max_slip"] = [float(v) for v in slip.max(axis=0)]
-        cmd = series.wheels("torque_cmd_nm")
-        metrics["max_torque_rate_nmps"] = float(np.max(np.abs(np.diff(cmd, axis=0))) / period) if steps > 1 else 0.0
+        stop = _stop_metrics(config, a, speed, xy, onset)
+        metrics.update(stop)
+        metrics.update(_path_metrics(sc, a, xy, onset, wheelbase, k_us))
+        metrics.update(_yaw_metrics(a, speed, onset, wheelbase, k_us))
+        metrics.update(_limit_metrics(config, sc, a, onset, stop))
+        metrics.update(_slip_metrics(config, sc, series, a, onset))
     else:
         metrics.update(stopped=False, stopping_distance_m=None, stopping_time_s=None,
                        mean_decel_mps2=None, braking_efficiency=None)
@@ -144,8 +99,100 @@ def compute_metrics(config: Config, scenario_name: str, mode: str, engine: str,
     metrics.update(steps=steps, sim_time_s=sim_time, wall_time_s=wall_time_s,
                    real_time_factor=(sim_time / wall_time_s) if wall_time_s > 0 else None,
                    parameters_sha256=config.sha256(),
-                   understeer_gradient_s2pm=k_us, driver_steering_angle_rad=driver.steering_angle_rad)
+                   understeer_gradient_s2pm=k_us,
+                   driver_steering_angle_rad=driver.steering_angle_rad)
     return metrics
+
+
+# the steps of compute_metrics after brake onset, each giving its keys in metrics.json order
+def _stop_metrics(config: Config, a: dict, speed: np.ndarray, xy: np.ndarray,
+                  onset: int) -> dict:
+    """Whether the car stopped, and the distance and time from brake onset to the stop."""
+    t = a["time_s"]
+    stopped = speed[-1] < config.sim.stop_speed_mps
+    seg = np.hypot(*np.diff(xy[onset:], axis=0).T)
+    travelled = np.concatenate([[0.0], np.cumsum(seg)])
+    distance = float(travelled[-1])
+    stop_time = float(t[-1] - t[onset])
+    v_onset = float(speed[onset])
+    return dict(
+        stopped=bool(stopped),
+        stopping_distance_m=distance if stopped else None,
+        stopping_time_s=stop_time if stopped else None,
+        mean_decel_mps2=(v_onset / stop_time) if stopped and stop_time > 0 else None)
+
+
+def _path_metrics(sc, a: dict, xy: np.ndarray, onset: int, wheelbase: float,
+                  k_us: float) -> dict:
+    """Path deviation and heading against the intended path; lane deviation against the
+    initial line (straight scenarios) or circle (turns)."""
+    path, heading = intended_path(a, onset, wheelbase, k_us)
+    course0 = heading[0]
+    deviation = _distance_to_polyline(xy[onset:], path)
+    out = {"path_deviation_m": float(deviation.max()) if len(deviation) else 0.0}
+    yaw0 = a["yaw_rad"][onset]
+    intended_yaw = yaw0 + (heading - heading[0])
+    heading_error = np.degrees(np.abs(a["yaw_rad"][onset:] - intended_yaw))
+    out["heading_change_deg"] = float(heading_error[-1])   # at the stop
+    out["max_heading_error_deg"] = float(heading_error.max())  # on the way
+    if sc.straight:
+        line_dir = np.array([math.cos(course0), math.sin(course0)])
+        rel = xy[onset:] - xy[onset]
+        lane = np.abs(rel[:, 0] * line_dir[1] - rel[:, 1] * line_dir[0])
+    else:
+        centre = np.array([0.0, sc.turn_radius_m])  # left turn from the origin, heading +x
+        lane = np.abs(np.hypot(*(xy[onset:] - centre).T) - sc.turn_radius_m)
+    out["lane_deviation_m"] = float(lane.max())
+    return out
+
+
+def _yaw_metrics(a: dict, speed: np.ndarray, onset: int, wheelbase: float,
+                 k_us: float) -> dict:
+    """The largest yaw-rate error (against v delta_driver / (L + K_us v^2)) and the largest
+    sideslip, while the car moves faster than 1 m/s."""
+    moving = speed[onset:] > 1.0
+    v = speed[onset:]
+    r_ref = v * a["steer_driver_rad"][onset:] / (wheelbase + k_us * v ** 2)
+    yaw_err = np.abs(a["yaw_rate_rps"][onset:] - r_ref)[moving]
+    beta = np.abs(np.arctan2(a["vy_mps"][onset:], a["vx_mps"][onset:]))[moving]
+    return {"max_yaw_rate_error_dps": float(np.degrees(yaw_err.max())) if yaw_err.size else 0.0,
+            "max_sideslip_deg": float(np.degrees(beta.max())) if beta.size else 0.0}
+
+
+def _limit_metrics(config: Config, sc, a: dict, onset: int, stop: dict) -> dict:
+    """The ideal and the oracle stop of the scenario, and the braking efficiency (oracle
+    distance over the distance the run took; None if it did not stop)."""
+    ideal = ideal_stop_for(config, sc)
+    oracle = oracle_stop(config, sc, start_x_m=float(a["x_m"][onset]))
+    efficiency = None
+    if stop["stopped"]:
+        efficiency = oracle.distance_m / stop["stopping_distance_m"]
+    return dict(ideal_stopping_distance_m=ideal.distance_m, ideal_stopping_time_s=ideal.time_s,
+                oracle_stopping_distance_m=oracle.distance_m,
+                oracle_stopping_time_s=oracle.time_s, braking_efficiency=efficiency)
+
+
+def _slip_metrics(config: Config, sc, series: TimeSeries, a: dict, onset: int) -> dict:
+    """Slip error against the controller's target while the car is above v_on and the
+    driver brakes fully, the largest slip per wheel, the fastest torque command change."""
+    slip = series.wheels("slip_true")[onset:]
+    target = series.wheels("slip_target")[onset:]
+    controlled = a["vx_mps"][onset:] > config.slip.activation_speed_mps
+    braking = a["request_nm_fl"][onset:] >= 0.999 * sc.brake_request_nm
+    window = controlled & braking
+    out: dict = {}
+    if window.any():
+        err = slip[window] - target[window]
+        out["slip_rms_error"] = [float(v) for v in np.sqrt(np.mean(err ** 2, axis=0))]
+    else:
+        out["slip_rms_error"] = [None] * 4
+    out["max_slip"] = [float(v) for v in slip.max(axis=0)]
+    cmd = series.wheels("torque_cmd_nm")
+    rate = 0.0
+    if len(a["time_s"]) > 1:
+        rate = float(np.max(np.abs(np.diff(cmd, axis=0))) / config.sim.control_period_s)
+    out["max_torque_rate_nmps"] = rate
+    return out
 
 
 def _suspension_metrics(config: Config, sc, a) -> dict:

@@ -1,10 +1,10 @@
 """Raw rclpy round trip between two processes (ping-pong).
 
-:func:`measure_ping_pong` starts an echo node in a second process (this
-interpreter, ``python -m abgs_ros.ros.tools.bench_pingpong --echo``), sends a
-``std_msgs/Float64MultiArray`` (four wheels, one labelled dimension, as the
-lockstep topics carry) on reliable QoS, waits for the echo, and repeats; it
-returns the median and 90th percentile round trip in microseconds.
+:func:`measure_ping_pong` starts an echo node in a second process (this interpreter,
+``python -m abgs_ros.ros.tools.bench_pingpong --echo``), sends a ``std_msgs/Float64MultiArray``
+(four wheels, one labelled dimension, as the lockstep topics carry) on reliable QoS, waits
+for the echo, and repeats; it returns the median and 90th percentile round trip in
+microseconds.
 
 Both processes use the same *strategy* for waiting on the next message:
 
@@ -22,8 +22,8 @@ Both processes use the same *strategy* for waiting on the next message:
 ``hybrid``     ``poll`` for up to HYBRID_SPIN_US, then ``waitset``
 ============== ==============================================================
 
-``raw=True`` makes both sides take and (the echo) republish the serialized
-bytes instead of Python message objects.
+``raw=True`` makes both sides take and (the echo) republish the serialized bytes instead
+of Python message objects.
 
 ``python -m abgs_ros.ros.tools.bench_pingpong [--samples N] [--strategy S,S,...|all]``
 prints a table of all of them.
@@ -32,6 +32,7 @@ prints a table of all of them.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import statistics
@@ -39,10 +40,10 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import Optional
 
-STRATEGIES = ('single', 'events', 'spin_once', 'single_nb', 'events_nb', 'waitset', 'poll',
-              'hybrid')
+#: the strategies: through an rclpy executor, then taking from the subscription directly
+_EXECUTOR_STRATEGIES = ('single', 'events', 'spin_once', 'single_nb', 'events_nb')
+STRATEGIES = _EXECUTOR_STRATEGIES + ('waitset', 'poll', 'hybrid')
 #: how long ``hybrid`` polls before it blocks in the wait set
 HYBRID_SPIN_US = 300
 EXECUTORS = {'single': 'single', 'events': 'events'}
@@ -82,9 +83,7 @@ class _Waiter:
         if strategy not in STRATEGIES:
             raise ValueError(f'unknown strategy {strategy!r}; one of {", ".join(STRATEGIES)}')
         self.strategy = strategy
-        self._got = None
-        self._node = node
-        self._rclpy = rclpy
+        self._got, self._node, self._rclpy = None, node, rclpy
         context = node.context
         self.sub = node.create_subscription(msg_type, topic, self._callback, _qos(), raw=raw)
         self._executor = None
@@ -98,9 +97,7 @@ class _Waiter:
         self._ws = None
         if strategy in ('waitset', 'hybrid'):
             self._ws = rclpy_adapter.WaitSet([self.sub], context)
-        self._handle = self.sub.handle
-        self._type = msg_type
-        self._raw = raw
+        self._handle, self._type, self._raw = self.sub.handle, msg_type, raw
 
     def _callback(self, msg):
         self._got = msg
@@ -170,26 +167,28 @@ class _Waiter:
 
     def close(self):
         if self._executor is not None:
-            try:
+            with contextlib.suppress(Exception):  # best effort at teardown
                 self._executor.shutdown()
-            except Exception:  # noqa: BLE001 - best effort at teardown
-                pass
 
 
-def _init_context(domain_id: Optional[int] = None):
+def _init_context(domain_id: int | None = None):
     import rclpy
     from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
     from ..transport.env import ensure_localhost_discovery
     ensure_localhost_discovery()
     context = Context()
     kwargs = {} if domain_id is None else {'domain_id': int(domain_id)}
-    rclpy.init(args=None, context=context, signal_handler_options=_no_signals(), **kwargs)
+    rclpy.init(args=None, context=context, signal_handler_options=SignalHandlerOptions.NO, **kwargs)
     return context
 
 
-def _no_signals():
-    from rclpy.signals import SignalHandlerOptions
-    return SignalHandlerOptions.NO
+def _node(name: str, context):
+    """A node without rosout and parameter services: nothing on the wire but the pings."""
+    import rclpy
+    return rclpy.create_node(name, context=context, enable_rosout=False,
+                             start_parameter_services=False)
 
 
 def _wait_matched(pub, sub, deadline: float, what: str):
@@ -209,22 +208,21 @@ def _percentile(sorted_values, q: float) -> float:
 
 
 def measure_ping_pong(samples: int = 2000, executor: str = 'events', *,
-                      strategy: Optional[str] = None, raw: bool = False,
-                      warmup: int = 200, domain_id: Optional[int] = None,
-                      timeout_s: float = 60.0, pin: Optional[str] = None) -> dict:
+                      strategy: str | None = None, raw: bool = False,
+                      warmup: int = 200, domain_id: int | None = None,
+                      timeout_s: float = 60.0, pin: str | None = None) -> dict:
     """Median round trip of a Float64MultiArray between this and an echo process.
 
     ``executor`` is 'events' (rclpy.experimental.EventsExecutor) or 'single'
-    (SingleThreadedExecutor); ``strategy`` overrides it with any of
-    :data:`STRATEGIES`. Both processes use the same strategy. ``domain_id``
-    None keeps ROS_DOMAIN_ID as inherited. The first ``warmup`` round trips
-    (and the matching) are not counted. ``pin`` (see :data:`PIN_MODES`) pins
-    both processes to CPUs for the measurement (this process's affinity is
-    restored afterwards).
+    (SingleThreadedExecutor); ``strategy`` overrides it with any of :data:`STRATEGIES`.
+    Both processes use the same strategy. ``domain_id`` None keeps ROS_DOMAIN_ID as
+    inherited. The first ``warmup`` round trips (and the matching) are not counted.
+    ``pin`` (see :data:`PIN_MODES`) pins both processes to CPUs for the measurement (this
+    process's affinity is restored afterwards).
 
-    Returns a dict with ``median_us``, ``p90_us``, ``mean_us``, ``min_us``,
-    ``max_us``, ``samples``, ``strategy``, ``raw``, and the CPU seconds that the
-    measuring process used per round trip (``cpu_us_per_rt``).
+    Returns a dict with ``median_us``, ``p90_us``, ``mean_us``, ``min_us``, ``max_us``,
+    ``samples``, ``strategy``, ``raw``, and the CPU seconds that the measuring process
+    used per round trip (``cpu_us_per_rt``).
     """
     if strategy is None:
         if executor not in EXECUTORS:
@@ -235,10 +233,36 @@ def measure_ping_pong(samples: int = 2000, executor: str = 'events', *,
     samples = int(samples)
     if samples < 1:
         raise ValueError('samples must be >= 1')
-
     from std_msgs.msg import Float64MultiArray
-    from ..transport.env import node_command, node_environment
 
+    old_affinity, my_cpus, echo_cpus = _placement(pin)
+    tag = f'{os.getpid()}_{time.monotonic_ns() % 1_000_000}'
+    ping, pong = f'/abgs_bench/ping_{tag}', f'/abgs_bench/pong_{tag}'
+    echo, echo_err = _start_echo(strategy, ping, pong, raw, echo_cpus, domain_id)
+    context = node = waiter = None
+    try:
+        if my_cpus:
+            os.sched_setaffinity(0, my_cpus)
+        context = _init_context(domain_id)
+        node = _node(f'abgs_bench_ping_{tag}', context)
+        pub = node.create_publisher(Float64MultiArray, ping, _qos())
+        waiter = _Waiter(strategy, node, Float64MultiArray, pong, raw)
+        t_end = time.monotonic() + timeout_s
+        msg = _message()
+        _first_reply(echo, echo_err, pub, waiter, msg, t_end)
+        times, cpu = _round_trips(pub, waiter, msg, warmup, samples, raw, t_end)
+    finally:
+        _close(waiter, node, context)
+        _stop(echo)
+        echo_err.close()
+        if old_affinity:
+            os.sched_setaffinity(0, old_affinity)
+    return _result(times, cpu, samples, strategy, raw, pin)
+
+
+# the steps of measure_ping_pong, in the order it takes them
+def _placement(pin: str | None) -> tuple:
+    """(affinity to restore afterwards, CPUs for this process, for the echo), or Nones."""
     if pin is not None and pin not in PIN_MODES:
         raise ValueError(f'pin must be None or one of {PIN_MODES}, got {pin!r}')
     old_affinity = os.sched_getaffinity(0) if pin else None
@@ -247,9 +271,13 @@ def measure_ping_pong(samples: int = 2000, executor: str = 'events', *,
         allowed = sorted(old_affinity)
         my_cpus = {allowed[0]}
         echo_cpus = {allowed[0]} if pin == 'same' or len(allowed) < 2 else {allowed[1]}
+    return old_affinity, my_cpus, echo_cpus
 
-    tag = f'{os.getpid()}_{time.monotonic_ns() % 1_000_000}'
-    ping, pong = f'/abgs_bench/ping_{tag}', f'/abgs_bench/pong_{tag}'
+
+def _start_echo(strategy: str, ping: str, pong: str, raw: bool, echo_cpus, domain_id):
+    """(the echo process, in a session of its own for :func:`_stop`; its stderr's file)."""
+    from ..transport.env import node_command, node_environment
+
     cmd = node_command('abgs_ros.ros.tools.bench_pingpong',
                        ['--echo', '--strategy', strategy, '--ping', ping, '--pong', pong]
                        + (['--raw'] if raw else [])
@@ -259,73 +287,69 @@ def measure_ping_pong(samples: int = 2000, executor: str = 'events', *,
     # the echo must import this package even when it is not installed
     pkg_root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     env['PYTHONPATH'] = os.pathsep.join(p for p in (pkg_root, env['PYTHONPATH']) if p)
-
-    echo_err = tempfile.TemporaryFile()
-    echo = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
-                            stdout=subprocess.DEVNULL, stderr=echo_err,
+    echo_err = tempfile.TemporaryFile()  # noqa: SIM115 - closed by measure_ping_pong
+    quiet = subprocess.DEVNULL
+    echo = subprocess.Popen(cmd, env=env, stdin=quiet, stdout=quiet, stderr=echo_err,
                             start_new_session=True)
-    context = None
-    node = None
-    waiter = None
-    try:
-        if my_cpus:
-            os.sched_setaffinity(0, my_cpus)
-        context = _init_context(domain_id)
+    return echo, echo_err
+
+
+def _first_reply(echo, echo_err, pub, waiter, msg, t_end: float) -> None:
+    """Match, publish ``msg`` until the echo answers, swallow the replies to the resends."""
+    _wait_matched(pub, waiter.sub, min(t_end, time.monotonic() + _MATCH_TIMEOUT_S), 'ping-pong')
+    while True:  # the echo's own matching may lag ours: resend until the first reply
+        if echo.poll() is not None:
+            echo_err.seek(0)
+            raise RuntimeError('echo process exited: ' +
+                               echo_err.read().decode(errors='replace')[-2000:])
+        pub.publish(msg)
+        try:
+            waiter.next(time.monotonic() + 0.2)
+            break
+        except TimeoutError:
+            if time.monotonic() > t_end:
+                raise TimeoutError('echo never answered') from None
+    while True:  # swallow the replies to the resent pings
+        try:
+            waiter.next(time.monotonic() + 0.05)
+        except TimeoutError:
+            return
+
+
+def _round_trips(pub, waiter, msg, warmup: int, samples: int, raw: bool, t_end: float):
+    """(the last ``samples`` of ``warmup + samples`` round trips in us, their CPU seconds)."""
+    times = []
+    perf = time.perf_counter_ns
+    cpu0 = time.process_time()
+    for i in range(warmup + samples):
+        if i == warmup:
+            cpu0 = time.process_time()
+        msg.data[0] = float(i)
+        t0 = perf()
+        pub.publish(msg)
+        reply = waiter.next(t_end)
+        t1 = perf()
+        if i >= warmup:
+            times.append((t1 - t0) / 1000.0)
+        if not raw and reply.data[0] != float(i):
+            raise RuntimeError(f'out of step: sent {i}, got {reply.data[0]}')
+    return times, time.process_time() - cpu0
+
+
+def _close(waiter, node, context) -> None:
+    """Close what :func:`measure_ping_pong` opened (None: not opened yet)."""
+    if waiter is not None:
+        waiter.close()
+    if node is not None:
+        node.destroy_node()
+    if context is not None:
         import rclpy
-        node = rclpy.create_node(f'abgs_bench_ping_{tag}', context=context,
-                                 enable_rosout=False, start_parameter_services=False)
-        pub = node.create_publisher(Float64MultiArray, ping, _qos())
-        waiter = _Waiter(strategy, node, Float64MultiArray, pong, raw)
-        t_end = time.monotonic() + timeout_s
-        _wait_matched(pub, waiter.sub, min(t_end, time.monotonic() + _MATCH_TIMEOUT_S),
-                      'ping-pong')
-        msg = _message()
-        # the echo's own matching may lag ours: resend until the first reply
-        while True:
-            if echo.poll() is not None:
-                echo_err.seek(0)
-                raise RuntimeError('echo process exited: ' +
-                                   echo_err.read().decode(errors='replace')[-2000:])
-            pub.publish(msg)
-            try:
-                waiter.next(time.monotonic() + 0.2)
-                break
-            except TimeoutError:
-                if time.monotonic() > t_end:
-                    raise TimeoutError('echo never answered') from None
-        _drain(waiter)
-        times = []
-        perf = time.perf_counter_ns
-        cpu0 = time.process_time()
-        total = warmup + samples
-        for i in range(total):
-            if i == warmup:
-                cpu0 = time.process_time()
-            msg.data[0] = float(i)
-            t0 = perf()
-            pub.publish(msg)
-            reply = waiter.next(t_end)
-            t1 = perf()
-            if i >= warmup:
-                times.append((t1 - t0) / 1000.0)
-            if not raw and reply.data[0] != float(i):
-                raise RuntimeError(f'out of step: sent {i}, got {reply.data[0]}')
-        cpu = time.process_time() - cpu0
-    finally:
-        if waiter is not None:
-            waiter.close()
-        if node is not None:
-            node.destroy_node()
-        if context is not None:
-            import rclpy
-            try:
-                rclpy.shutdown(context=context)
-            except Exception:  # noqa: BLE001
-                pass
-        _stop(echo)
-        echo_err.close()
-        if old_affinity:
-            os.sched_setaffinity(0, old_affinity)
+        with contextlib.suppress(Exception):  # best effort at teardown
+            rclpy.shutdown(context=context)
+
+
+def _result(times: list, cpu: float, samples: int, strategy: str, raw: bool, pin) -> dict:
+    """The dict :func:`measure_ping_pong` returns."""
     times.sort()
     return {
         'strategy': strategy,
@@ -342,39 +366,22 @@ def measure_ping_pong(samples: int = 2000, executor: str = 'events', *,
     }
 
 
-def _parse_cpus(text):
-    return {int(c) for c in text.split(',')} if text else None
-
-
-def _drain(waiter, quiet_s: float = 0.05):
-    """Swallow replies to the resent first pings."""
-    while True:
-        try:
-            waiter.next(time.monotonic() + quiet_s)
-        except TimeoutError:
-            return
-
-
 def _stop(proc: subprocess.Popen, grace_s: float = 3.0):
     if proc.poll() is None:
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGTERM)
-        except ProcessLookupError:
-            pass
         try:
             proc.wait(grace_s)
         except subprocess.TimeoutExpired:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.killpg(proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
             proc.wait()
 
 
 def _echo_main(strategy: str, ping: str, pong: str, raw: bool, cpus=None) -> int:
     """Child side: republish every ping on pong until SIGTERM/SIGINT or the parent dies."""
-    from std_msgs.msg import Float64MultiArray
     import rclpy
+    from std_msgs.msg import Float64MultiArray
 
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
@@ -383,8 +390,7 @@ def _echo_main(strategy: str, ping: str, pong: str, raw: bool, cpus=None) -> int
     if cpus:
         os.sched_setaffinity(0, cpus)
     context = _init_context()
-    node = rclpy.create_node(f'abgs_bench_echo_{os.getpid()}', context=context,
-                             enable_rosout=False, start_parameter_services=False)
+    node = _node(f'abgs_bench_echo_{os.getpid()}', context)
     pub = node.create_publisher(Float64MultiArray, pong, _qos())
     waiter = _Waiter(strategy, node, Float64MultiArray, ping, raw)
     try:
@@ -402,8 +408,8 @@ def _echo_main(strategy: str, ping: str, pong: str, raw: bool, cpus=None) -> int
 
 
 def _table(results) -> str:
-    lines = [f'{"strategy":<10} {"raw":<5} {"pin":<5} {"median_us":>10} {"p90_us":>9}'
-             f' {"min_us":>8} {"cpu_us/rt":>10}']
+    head = ('strategy', 'raw', 'pin', 'median_us', 'p90_us', 'min_us', 'cpu_us/rt')
+    lines = ['{:<10} {:<5} {:<5} {:>10} {:>9} {:>8} {:>10}'.format(*head)]
     for r in results:
         lines.append(f'{r["strategy"]:<10} {str(r["raw"]):<5} {str(r["pin"] or "-"):<5}'
                      f' {r["median_us"]:>10.1f} {r["p90_us"]:>9.1f} {r["min_us"]:>8.1f}'
@@ -423,8 +429,8 @@ def main(argv=None) -> int:
     parser.add_argument('--repeat', type=int, default=1)
     parser.add_argument('--domain-id', type=int, default=None)
     parser.add_argument('--json', action='store_true')
-    parser.add_argument('--pin', choices=PIN_MODES, default=None,
-                        help='same: both processes on CPU 0; split: this on 0, echo on 1')
+    pin_help = 'same: both processes on CPU 0; split: this on 0, echo on 1'
+    parser.add_argument('--pin', choices=PIN_MODES, default=None, help=pin_help)
     # child mode
     parser.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
     parser.add_argument('--ping', help=argparse.SUPPRESS)
@@ -432,17 +438,16 @@ def main(argv=None) -> int:
     parser.add_argument('--cpus', help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.echo:
-        return _echo_main(args.strategy, args.ping, args.pong, args.raw,
-                          _parse_cpus(args.cpus))
+        cpus = {int(c) for c in args.cpus.split(',')} if args.cpus else None
+        return _echo_main(args.strategy, args.ping, args.pong, args.raw, cpus)
     names = STRATEGIES if args.strategy == 'all' else tuple(args.strategy.split(','))
     raws = (False, True) if args.both else (args.raw,)
     results = []
+    common = dict(warmup=args.warmup, domain_id=args.domain_id, pin=args.pin)
     for _ in range(args.repeat):
         for name in names:
             for raw in raws:
-                results.append(measure_ping_pong(args.samples, strategy=name, raw=raw,
-                                                 warmup=args.warmup, domain_id=args.domain_id,
-                                                 pin=args.pin))
+                results.append(measure_ping_pong(args.samples, strategy=name, raw=raw, **common))
                 if not args.json:
                     print(_table(results[-1:]).splitlines()[-1], flush=True)
     if args.json:
