@@ -190,7 +190,7 @@ demo: $(STAMP)
 	  --modes none,abs,steer,integrated --out runs/demo/compare
 
 reproduce: $(STAMP)
-	$(VENV)/bin/python -m abgs_ros.reproduce --out docs
+	$(VENV)/bin/python scripts/reproduce.py --out docs
 
 bench: $(STAMP)
 	$(VENV)/bin/abgs bench
