@@ -105,10 +105,12 @@ def test_graph_run_stops_cleanly(spawn, ros_domain, tmp_path, name, signals, sta
 @pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_inprocess_run_stops_and_writes_nothing(spawn, tmp_path, sig, status):
     out = tmp_path / "run"
+    # 300 s without braking: tens of seconds of wall time, so the signal comes mid-run
     proc = spawn(python_cmd(*ABGS, "run", "--scenario", "split_mu", "--set",
-                            "scenarios.split_mu.duration_s=60", "--set", "sim.max_duration_s=60",
+                            "scenarios.split_mu.duration_s=300", "--set", "sim.max_duration_s=300",
                             "--set", "scenarios.split_mu.brake_request_nm=0", "--out", out))
     time.sleep(4.0)
+    assert proc.poll() is None, proc.err()
     lines = stop_and_check(proc, [sig], status)
     assert lines == [f"abgs: interrupted by {sig.name}"]
     assert not (out / "metrics.json").exists() and not (out / "timeseries.csv").exists()

@@ -5,7 +5,7 @@ or a single run, and returns a :class:`matplotlib.figure.Figure` built without
 pyplot (no global state, no display: the Agg canvas only), so a caller can add
 reference lines to ``fig.axes`` before :func:`save`.
 
-Figures (file names used by ``abgs report`` and ``abgs_ros.reproduce``):
+Figures (file names used by ``abgs report`` and ``scripts/reproduce.py``):
 
 =====================  ===============================================================
 ``fig08_motion``       distance travelled, speed and acceleration against time (Fig. 8)
