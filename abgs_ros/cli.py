@@ -4,6 +4,7 @@ Every failure ends with one line ``abgs: error: ...`` on stderr and a non-zero e
 status: 2 for bad input (unknown scenario, bad parameter, malformed YAML), 1 for a
 run that failed.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -39,8 +40,9 @@ def parse_override(text: str):
     from .model.params import parse_override as parse
 
     return parse(text)
-from .outputs import DirectoryLock, check_writable_dir, write_text_atomic
 
+
+from .outputs import DirectoryLock, check_writable_dir, write_text_atomic
 
 
 class UsageError(BadInput):
@@ -64,6 +66,7 @@ def _progress_printer(label: str):
     def show(t: float, limit: float) -> None:
         sys.stderr.write(f"\r{label}: t = {t:6.2f} s (limit {limit:.0f} s)")
         sys.stderr.flush()
+
     return show
 
 
@@ -83,20 +86,34 @@ def _fmt(value, digits=3, unit=""):
 def summary_line(m: dict) -> str:
     head = f"{m['scenario']} / {m['mode']} ({m['engine']})"
     if m.get("stopping_distance_m") is not None:
-        body = (f"stopped in {m['stopping_distance_m']:.2f} m, {m['stopping_time_s']:.2f} s "
-                f"(mean {m['mean_decel_mps2']:.2f} m/s^2); ideal {m['ideal_stopping_distance_m']:.2f} m, "
-                f"oracle {m['oracle_stopping_distance_m']:.2f} m, efficiency {m['braking_efficiency']:.3f}; "
-                f"path deviation {m['path_deviation_m']:.3f} m, heading change {m['heading_change_deg']:.2f} deg")
+        body = (
+            f"stopped in {m['stopping_distance_m']:.2f} m, {m['stopping_time_s']:.2f} s "
+            f"(mean {m['mean_decel_mps2']:.2f} m/s^2); ideal {m['ideal_stopping_distance_m']:.2f} m, "
+            f"oracle {m['oracle_stopping_distance_m']:.2f} m, efficiency {m['braking_efficiency']:.3f}; "
+            f"path deviation {m['path_deviation_m']:.3f} m, heading change {m['heading_change_deg']:.2f} deg"
+        )
     elif "stopped" in m and m.get("ideal_stopping_distance_m") is not None:
         body = f"did not stop within {m['sim_time_s']:.1f} s"
     else:
         body = f"{m['sim_time_s']:.2f} s simulated"
     rtf = m.get("real_time_factor")
-    return f"{head}: {body}; {m['steps']} steps, real-time factor {rtf:.1f}" if rtf else f"{head}: {body}"
+    return (
+        f"{head}: {body}; {m['steps']} steps, real-time factor {rtf:.1f}"
+        if rtf
+        else f"{head}: {body}"
+    )
 
 
-def run_one(config, scenario: str, mode: str, engine: str, out: Path | None, progress=None,
-            write_series: bool = True, namespace: str | None = None) -> dict:
+def run_one(
+    config,
+    scenario: str,
+    mode: str,
+    engine: str,
+    out: Path | None,
+    progress=None,
+    write_series: bool = True,
+    namespace: str | None = None,
+) -> dict:
     """Run one scenario in one mode; write metrics.json (and the series or bag) to ``out``,
     which no other run may use meanwhile (outputs.DirectoryLock)."""
     import contextlib
@@ -117,8 +134,14 @@ def _run_one(config, scenario, mode, engine, out, progress, write_series, namesp
         def say(text: str) -> None:
             print(f"abgs: {text}", file=sys.stderr, flush=True)
 
-        return run_graph(config, scenario, mode, out, namespace=namespace,
-                         log=say if progress is not None else None)
+        return run_graph(
+            config,
+            scenario,
+            mode,
+            out,
+            namespace=namespace,
+            log=say if progress is not None else None,
+        )
     from .sim.engine import run_inprocess
 
     result = run_inprocess(config, scenario, mode, progress)
@@ -157,12 +180,22 @@ def cmd_run(args) -> int:
         check_namespace(args.namespace)
     check_writable_dir(out)  # before the run: a bad --out wastes no simulation
     progress = _progress_printer(f"{args.scenario}/{args.mode}")
-    metrics = run_one(config, args.scenario, args.mode, args.engine, out, progress,
-                      namespace=getattr(args, "namespace", None))
+    metrics = run_one(
+        config,
+        args.scenario,
+        args.mode,
+        args.engine,
+        out,
+        progress,
+        namespace=getattr(args, "namespace", None),
+    )
     if progress:
         sys.stderr.write("\n")
     print(summary_line(metrics))
-    print(f"wrote {out}/metrics.json" + (" and the bag" if args.engine == "graph" else " and timeseries.csv"))
+    print(
+        f"wrote {out}/metrics.json"
+        + (" and the bag" if args.engine == "graph" else " and timeseries.csv")
+    )
     if metrics.get("fallbacks"):
         raise RunFailed(fallback_message(metrics["fallbacks"]))
     return 0
@@ -170,10 +203,15 @@ def cmd_run(args) -> int:
 
 def fallback_message(fallbacks: list[dict]) -> str:
     """One line: the run completed, but not with the controllers it was meant to have."""
-    parts = [f"{f.get('controller')} replaced by {f.get('fallback')} at t = {f.get('time_s', 0):.3f} s"
-             for f in fallbacks]
-    return ("the run completed on a fallback (" + "; ".join(parts)
-            + "): metrics.json describes that run, not the controllers asked for")
+    parts = [
+        f"{f.get('controller')} replaced by {f.get('fallback')} at t = {f.get('time_s', 0):.3f} s"
+        for f in fallbacks
+    ]
+    return (
+        "the run completed on a fallback ("
+        + "; ".join(parts)
+        + "): metrics.json describes that run, not the controllers asked for"
+    )
 
 
 def _compare_job(job):
@@ -188,7 +226,12 @@ def _compare_job(job):
     except Interrupted:
         raise  # the command's to report, not this run's
     except AbgsError as exc:
-        return {"error": str(exc), "exit_status": exc.exit_status, "scenario": scenario, "mode": mode}
+        return {
+            "error": str(exc),
+            "exit_status": exc.exit_status,
+            "scenario": scenario,
+            "mode": mode,
+        }
 
 
 def _compare_results(jobs: list, workers: int):
@@ -213,11 +256,17 @@ def _compare_results(jobs: list, workers: int):
 
 
 COMPARE_COLUMNS = (
-    ("scenario", "scenario", None), ("mode", "mode", None),
-    ("stop m", "stopping_distance_m", 2), ("stop s", "stopping_time_s", 2),
-    ("oracle m", "oracle_stopping_distance_m", 2), ("efficiency", "braking_efficiency", 3),
-    ("path dev m", "path_deviation_m", 3), ("heading deg", "heading_change_deg", 2),
-    ("max sideslip deg", "max_sideslip_deg", 2), ("RTF", "real_time_factor", 1))
+    ("scenario", "scenario", None),
+    ("mode", "mode", None),
+    ("stop m", "stopping_distance_m", 2),
+    ("stop s", "stopping_time_s", 2),
+    ("oracle m", "oracle_stopping_distance_m", 2),
+    ("efficiency", "braking_efficiency", 3),
+    ("path dev m", "path_deviation_m", 3),
+    ("heading deg", "heading_change_deg", 2),
+    ("max sideslip deg", "max_sideslip_deg", 2),
+    ("RTF", "real_time_factor", 1),
+)
 
 
 def markdown_table(rows: list[dict]) -> str:
@@ -225,21 +274,33 @@ def markdown_table(rows: list[dict]) -> str:
     rule = "|" + "|".join("---" if c[2] is None else "---:" for c in COMPARE_COLUMNS) + "|"
     lines = [head, rule]
     for m in rows:
-        lines.append("| " + " | ".join(_fmt(m.get(key), digits) if digits is not None else str(m.get(key))
-                                       for _, key, digits in COMPARE_COLUMNS) + " |")
+        lines.append(
+            "| "
+            + " | ".join(
+                _fmt(m.get(key), digits) if digits is not None else str(m.get(key))
+                for _, key, digits in COMPARE_COLUMNS
+            )
+            + " |"
+        )
     return "\n".join(lines)
 
 
 def cmd_compare(args) -> int:
     config = _config(args)
     # a name listed twice would be two runs writing one directory
-    scenarios = list(dict.fromkeys(args.scenarios)) if args.scenarios else [
-        n for n, s in config.scenarios.items() if s.brakes]
+    scenarios = (
+        list(dict.fromkeys(args.scenarios))
+        if args.scenarios
+        else [n for n, s in config.scenarios.items() if s.brakes]
+    )
     modes = list(dict.fromkeys(args.modes)) if args.modes else list(MODES)
     for name in scenarios:
         if name not in config.scenarios:
-            raise BadInput("--scenarios: " + f"unknown scenario {name!r}; allowed: "
-                              + ", ".join(sorted(config.scenarios)))
+            raise BadInput(
+                "--scenarios: "
+                + f"unknown scenario {name!r}; allowed: "
+                + ", ".join(sorted(config.scenarios))
+            )
     for mode in modes:
         if mode not in MODES:
             raise BadInput(f"--modes: unknown mode {mode!r}; allowed: {', '.join(MODES)}")
@@ -247,8 +308,12 @@ def cmd_compare(args) -> int:
     check_writable_dir(out)
     files = [Path(f) for f in args.params_file] if args.params_file else None
     overrides = _overrides(args.set)
-    jobs = [(files, overrides, s, m, args.engine, out / f"{s}-{m}") for s in scenarios for m in modes]
-    ensure_compiled(lambda text: print(text, file=sys.stderr, flush=True))  # before the workers start
+    jobs = [
+        (files, overrides, s, m, args.engine, out / f"{s}-{m}") for s in scenarios for m in modes
+    ]
+    ensure_compiled(
+        lambda text: print(text, file=sys.stderr, flush=True)
+    )  # before the workers start
     rows: list[dict] = []
     workers = 1 if args.engine == "graph" else max(1, min(args.jobs, len(jobs)))
     show = sys.stderr.isatty()
@@ -269,6 +334,7 @@ def cmd_compare(args) -> int:
     charts = []
     try:
         from .io.report import compare_charts
+
         charts = compare_charts(rows, out)
     except ImportError:
         pass
@@ -276,7 +342,9 @@ def cmd_compare(args) -> int:
     write_text_atomic(out / "compare.md", f"# abgs compare ({args.engine} engine)\n\n{table}\n")
     write_text_atomic(out / "compare.json", json.dumps(rows, indent=2) + "\n")
     print(table)
-    print(f"\nwrote {out}/compare.md, compare.json" + (f" and {len(charts)} charts" if charts else ""))
+    print(
+        f"\nwrote {out}/compare.md, compare.json" + (f" and {len(charts)} charts" if charts else "")
+    )
     return 0
 
 
@@ -300,30 +368,49 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def config_args(p):
-        p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                       help="override a parameter, e.g. --set slip.target_slip=0.12 (repeatable)")
-        p.add_argument("--params-file", action="append", metavar="FILE",
-                       help="parameter file laid over config/*.yaml (repeatable, later wins)")
+        p.add_argument(
+            "--set",
+            action="append",
+            metavar="KEY=VALUE",
+            help="override a parameter, e.g. --set slip.target_slip=0.12 (repeatable)",
+        )
+        p.add_argument(
+            "--params-file",
+            action="append",
+            metavar="FILE",
+            help="parameter file laid over config/*.yaml (repeatable, later wins)",
+        )
 
     p = sub.add_parser("run", help="simulate one scenario")
     p.add_argument("--scenario", required=True)
     p.add_argument("--mode", default="integrated", choices=MODES)
     p.add_argument("--engine", default="inprocess", choices=("inprocess", "graph"))
-    p.add_argument("--out", help="output directory (default runs/<scenario>-<mode>-<engine>-<time>)")
-    p.add_argument("--namespace", help="graph engine: ROS namespace of the nodes (default: a fresh "
-                   "/abgs_<hex> per run, so runs on one domain never mix; '/' for none)")
+    p.add_argument(
+        "--out", help="output directory (default runs/<scenario>-<mode>-<engine>-<time>)"
+    )
+    p.add_argument(
+        "--namespace",
+        help="graph engine: ROS namespace of the nodes (default: a fresh "
+        "/abgs_<hex> per run, so runs on one domain never mix; '/' for none)",
+    )
     config_args(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("compare", help="scenarios x modes: markdown table, JSON and charts")
-    p.add_argument("--scenarios", type=name_list,
-                   help="comma-separated (default: every braking scenario)")
-    p.add_argument("--modes", type=name_list,
-                   help="comma-separated (default: none,abs,steer,integrated)")
+    p.add_argument(
+        "--scenarios", type=name_list, help="comma-separated (default: every braking scenario)"
+    )
+    p.add_argument(
+        "--modes", type=name_list, help="comma-separated (default: none,abs,steer,integrated)"
+    )
     p.add_argument("--engine", default="inprocess", choices=("inprocess", "graph"))
     p.add_argument("--out")
-    p.add_argument("--jobs", type=number(1, kind=int), default=os.cpu_count() or 1,
-                   help="parallel in-process runs")
+    p.add_argument(
+        "--jobs",
+        type=number(1, kind=int),
+        default=os.cpu_count() or 1,
+        help="parallel in-process runs",
+    )
     config_args(p)
     p.set_defaults(func=cmd_compare)
 

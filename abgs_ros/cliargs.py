@@ -4,6 +4,7 @@
 2) instead of argparse's usage dump.  The ``type=`` helpers refuse NaN, infinity and
 values out of range before any work starts.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -37,8 +38,12 @@ def _number(text: str, kind):
     return value
 
 
-def number(minimum: float | None = None, maximum: float | None = None, kind=float,
-           exclusive_minimum: bool = False):
+def number(
+    minimum: float | None = None,
+    maximum: float | None = None,
+    kind=float,
+    exclusive_minimum: bool = False,
+):
     """argparse ``type=`` for a finite number in [minimum, maximum]."""
 
     def parse(text: str):

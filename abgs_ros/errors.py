@@ -10,6 +10,7 @@
 * :class:`Interrupted` (128 + signal number: 130 for SIGINT, 143 for SIGTERM, 129 for
   SIGHUP): a signal asked the command to stop.
 """
+
 from __future__ import annotations
 
 import signal

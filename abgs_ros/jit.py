@@ -11,6 +11,7 @@ default): numba keys a cached function on its own file only, so a kernel that ca
 into another module would otherwise keep running the callee's old code after an edit.
 Set ``NUMBA_CACHE_DIR`` to choose the directory yourself.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -19,9 +20,17 @@ from pathlib import Path
 
 #: the modules whose functions are compiled (and may call each other), and model/layout.py,
 #: which generates the index constants that numba freezes into them
-KERNEL_SOURCES = ("jit.py", "model/layout.py", "model/tyre.py", "model/kernel.py",
-                  "model/actuator.py", "control/pid.py", "control/estimator.py",
-                  "control/tuning.py", "control/slip_kernel.py")
+KERNEL_SOURCES = (
+    "jit.py",
+    "model/layout.py",
+    "model/tyre.py",
+    "model/kernel.py",
+    "model/actuator.py",
+    "control/pid.py",
+    "control/estimator.py",
+    "control/tuning.py",
+    "control/slip_kernel.py",
+)
 
 
 def _cache_dir() -> Path:
@@ -52,6 +61,7 @@ try:
     if os.environ.get("ABGS_NO_JIT"):
         raise ImportError("ABGS_NO_JIT is set")
     from numba import njit
+
     JIT = True
 except ImportError:  # pragma: no cover - exercised with ABGS_NO_JIT=1
     njit = _interpreted
@@ -89,6 +99,7 @@ def compile_all() -> float:
     from .model.vehicle import Road, VehicleModel
     from .sim.engine import make_controllers
     from .sim.oracle import oracle_stop
+
     start = time.perf_counter()
     config = load_config()
     scenario = config.scenario("straight_dry")
@@ -101,7 +112,8 @@ def compile_all() -> float:
 
 if __name__ == "__main__":
     if not JIT:
-        print("abgs_ros.jit: numba not in use (ABGS_NO_JIT set or numba missing); "
-              "nothing to compile")
+        print(
+            "abgs_ros.jit: numba not in use (ABGS_NO_JIT set or numba missing); nothing to compile"
+        )
     else:
         print(f"abgs_ros.jit: kernels compiled and cached in {compile_all():.1f} s")

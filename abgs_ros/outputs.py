@@ -5,13 +5,14 @@ complete beside a truncated series: every output is written to a temporary name 
 its own directory, flushed to the disk, then renamed over the final name (a rename
 within one file system is atomic).
 """
+
 from __future__ import annotations
 
 import os
 import stat
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from .errors import RunFailed, io_error
 
@@ -57,6 +58,7 @@ def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
 
 def write_text_atomic(path: Path, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` whole or not at all (see the module doc)."""
+
     def write(temp: Path) -> None:
         with open(temp, "w", encoding="utf-8") as fh:
             fh.write(text)
@@ -121,8 +123,10 @@ class DirectoryLock:
         except BlockingIOError:
             holder = os.read(fd, 32).decode(errors="replace").strip() or "?"
             os.close(fd)
-            raise RunFailed(f"{self.path.parent} is in use by another run (pid {holder}): "
-                            "give each run its own --out") from None
+            raise RunFailed(
+                f"{self.path.parent} is in use by another run (pid {holder}): "
+                "give each run its own --out"
+            ) from None
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
         self._fd = fd

@@ -7,6 +7,7 @@ clean-up itself is bounded in time).  :func:`die_with_parent` is a ``preexec_fn`
 that makes a child process receive SIGTERM when its parent dies, even by SIGKILL,
 so no node outlives the command that started it.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -22,8 +23,7 @@ from .errors import Interrupted
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 _PR_SET_PDEATHSIG = 1
 
-_state: dict[str, Any] = {"first": None, "label": "", "defer": 0, "pending": False,
-                          "saved": None}
+_state: dict[str, Any] = {"first": None, "label": "", "defer": 0, "pending": False, "saved": None}
 
 
 def _handler(signum, _frame):

@@ -17,6 +17,7 @@ A maintainer's tool, not part of the installed package.  The parts, beside this 
 * ``reproduce_claim.py``: the abstract's claim, measure by measure;
 * ``reproduce_text.py``: the other sections of the document.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -50,13 +51,20 @@ def build(out: Path, jobs: int, keep: Path | None, say=print) -> Path:
     ctx = Context(config, run_all(RUNS, jobs, keep, say), figdir, say)
     n = draw(ctx)
     claim_rows, verdict = claim(ctx.results)
-    md = [*text.header(ctx), *table.paper_table(n, verdict),
-          *text.claim_section(claim_rows, verdict), *text.why_they_differ(n),
-          *text.figures_section(ctx), *text.every_run(ctx)]
+    md = [
+        *text.header(ctx),
+        *table.paper_table(n, verdict),
+        *text.claim_section(claim_rows, verdict),
+        *text.why_they_differ(n),
+        *text.figures_section(ctx),
+        *text.every_run(ctx),
+    ]
     doc = out / "paper-reproduction.md"
     doc.write_text("\n".join(md) + "\n")
-    say(f"wrote {doc} and {len(ctx.figures)} figures in {figdir} "
-        f"({time.perf_counter() - t_start:.1f} s)")
+    say(
+        f"wrote {doc} and {len(ctx.figures)} figures in {figdir} "
+        f"({time.perf_counter() - t_start:.1f} s)"
+    )
     return doc
 
 
@@ -78,13 +86,21 @@ def draw(ctx: Context) -> Numbers:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python scripts/reproduce.py",
-                                description="Reproduce the paper's section 4 figures and numbers.")
-    p.add_argument("--out", default="docs",
-                   help="directory for paper-reproduction.md and figures/ (default docs)")
+    p = argparse.ArgumentParser(
+        prog="python scripts/reproduce.py",
+        description="Reproduce the paper's section 4 figures and numbers.",
+    )
+    p.add_argument(
+        "--out",
+        default="docs",
+        help="directory for paper-reproduction.md and figures/ (default docs)",
+    )
     p.add_argument("--jobs", type=int, default=min(os.cpu_count() or 1, 4), help="parallel runs")
-    p.add_argument("--keep-runs", metavar="DIR",
-                   help="also write every run's metrics.json and timeseries.csv here")
+    p.add_argument(
+        "--keep-runs",
+        metavar="DIR",
+        help="also write every run's metrics.json and timeseries.csv here",
+    )
     args = p.parse_args(list(argv) if argv is not None else None)
     try:
         build(Path(args.out), max(1, args.jobs), Path(args.keep_runs) if args.keep_runs else None)

@@ -2,6 +2,7 @@
 ``scripts/reproduce.py`` shares: the :class:`Context` of one build (configuration, runs,
 figure list), the :class:`Numbers` quoted in more than one place, and the formatting.
 """
+
 from __future__ import annotations
 
 import json
@@ -22,21 +23,37 @@ COMMAND = "python scripts/reproduce.py --out docs"
 
 # The paper's section 4 and abstract, value by value (what it states, nothing derived).
 PAPER_TEXT = {
-    "fig8_distance_m": "135", "fig8_time_s": "10", "fig8_accel_mps2": "-3.2",
-    "fig9_time_s": "2.4", "fig9_force_n": "12000", "fig9_decel_mps2": "7.85",
-    "fig10_time_s": "4.6", "fig10_force_n": "8000", "fig10_decel_mps2": "3.92",
-    "fig11_vel_settle_s": "2.0", "fig11_vel_overshoot": "1.68",
-    "fig11_disp_settle_s": "1.6", "fig11_disp_overshoot": "0.29",
-    "fig12_vel_settle_s": "0.2", "fig12_vel_overshoot": "6.27",
-    "fig12_disp_settle_s": "0.06", "fig12_disp_overshoot": "0.24",
-    "fig13_angle_rad": "-3.2", "fig13_time_s": "1.57",
-    "table4_mu_dry": "0.8", "table4_mu_wet": "0.4",
+    "fig8_distance_m": "135",
+    "fig8_time_s": "10",
+    "fig8_accel_mps2": "-3.2",
+    "fig9_time_s": "2.4",
+    "fig9_force_n": "12000",
+    "fig9_decel_mps2": "7.85",
+    "fig10_time_s": "4.6",
+    "fig10_force_n": "8000",
+    "fig10_decel_mps2": "3.92",
+    "fig11_vel_settle_s": "2.0",
+    "fig11_vel_overshoot": "1.68",
+    "fig11_disp_settle_s": "1.6",
+    "fig11_disp_overshoot": "0.29",
+    "fig12_vel_settle_s": "0.2",
+    "fig12_vel_overshoot": "6.27",
+    "fig12_disp_settle_s": "0.06",
+    "fig12_disp_overshoot": "0.24",
+    "fig13_angle_rad": "-3.2",
+    "fig13_time_s": "1.57",
+    "table4_mu_dry": "0.8",
+    "table4_mu_wet": "0.4",
 }
 PAPER = {k: float(v) for k, v in PAPER_TEXT.items()}
 
 RUNS: tuple[tuple[str, str], ...] = (
-    ("straight_dry", "none"), ("straight_dry", "abs"), ("straight_dry", "integrated"),
-    ("straight_wet", "abs"), ("straight_dry_mu08", "abs"), ("straight_wet_mu04", "abs"),
+    ("straight_dry", "none"),
+    ("straight_dry", "abs"),
+    ("straight_dry", "integrated"),
+    ("straight_wet", "abs"),
+    ("straight_dry_mu08", "abs"),
+    ("straight_wet_mu04", "abs"),
     ("bump", "integrated"),
     *(("brake_in_turn_dry", m) for m in MODES),
     *(("split_mu", m) for m in MODES),
@@ -54,15 +71,17 @@ def _job(job):
 
     config = load_config()
     result = run_inprocess(config, scenario, mode)
-    metrics = compute_metrics(config, scenario, mode, "inprocess", result.series,
-                              result.wall_time_s)
+    metrics = compute_metrics(
+        config, scenario, mode, "inprocess", result.series, result.wall_time_s
+    )
     metrics["fallbacks"] = result.fallbacks
     metrics["messages"] = {}
     return scenario, mode, metrics, result.series.rows
 
 
-def run_all(runs: Sequence[tuple[str, str]], jobs: int, keep: Path | None = None,
-            say=print) -> dict:
+def run_all(
+    runs: Sequence[tuple[str, str]], jobs: int, keep: Path | None = None, say=print
+) -> dict:
     """{(scenario, mode): (metrics, TimeSeries)}; in ``jobs`` processes."""
     from abgs_ros.sim.timeseries import TimeSeries
 

@@ -4,6 +4,7 @@ figure of the paper (its rows), and one for the abstract's claim.
 Every cell is the paper's value (``PAPER_TEXT``), ours from the runs, the physical limit
 where there is one, and why they differ, all computed from :class:`~reproduce_runs.Numbers`.
 """
+
 from __future__ import annotations
 
 import math
@@ -16,13 +17,19 @@ from abgs_ros.io import figures as F
 
 def paper_table(n: Numbers, verdict: dict) -> list[str]:
     """The table's lines, headed; ``verdict`` is the claim's (reproduce_text.claim)."""
-    return ["## Paper against simulation",
-            "",
-            "| paper (section 4) | paper | ours | physical limit | why they differ |",
-            "|---|---:|---|---|---|",
-            *fig8_rows(n), *fig9_rows(n), *fig10_rows(n), *suspension_rows(n), *fig13_rows(n),
-            *claim_rows(n, verdict),
-            ""]
+    return [
+        "## Paper against simulation",
+        "",
+        "| paper (section 4) | paper | ours | physical limit | why they differ |",
+        "|---|---:|---|---|---|",
+        *fig8_rows(n),
+        *fig9_rows(n),
+        *fig10_rows(n),
+        *suspension_rows(n),
+        *fig13_rows(n),
+        *claim_rows(n, verdict),
+        "",
+    ]
 
 
 def fig8_rows(n: Numbers) -> list[str]:
@@ -31,7 +38,7 @@ def fig8_rows(n: Numbers) -> list[str]:
     x_final = float(n.none.distance()[-1])
     ms8 = m8["max_slip"]
     t_implied = v0 / abs(PAPER["fig8_accel_mps2"])
-    d_implied = v0 ** 2 / (2 * abs(PAPER["fig8_accel_mps2"]))
+    d_implied = v0**2 / (2 * abs(PAPER["fig8_accel_mps2"]))
     return [
         f"| Fig. 8, no controller: stopping distance | {P['fig8_distance_m']} m | "
         f"{f(m8['stopping_distance_m'], 1)} m after onset ({f(x_final, 1)} m from t = 0) | "
@@ -54,8 +61,7 @@ def fig8_rows(n: Numbers) -> list[str]:
 def _force_stats(n: Numbers, run) -> tuple[float, float]:
     """(mean, peak) braking force m a_x of a run after brake onset."""
     i0 = run.onset_index
-    return (n.mass * run.metrics["mean_decel_mps2"],
-            float(np.max(-n.mass * run.a["ax_mps2"][i0:])))
+    return (n.mass * run.metrics["mean_decel_mps2"], float(np.max(-n.mass * run.a["ax_mps2"][i0:])))
 
 
 def _force_range(n: Numbers, surface) -> tuple[float, float]:
@@ -134,11 +140,15 @@ def suspension_rows(n: Numbers) -> list[str]:
     uv, ud = susp.get("unsprung_front_velocity", {}), susp.get("unsprung_front_displacement", {})
     step_m = config.scenario("bump").bump_height_m
     sus = config.suspension
-    hop_hz = math.sqrt((sus.stiffness_front_npm + sus.tyre_stiffness_front_npm)
-                       / config.vehicle.unsprung_mass_front_kg) / (2 * math.pi)
-    why = ("the paper gives no suspension parameters and no road input; ours are assumed "
-           f"(docs/model.md section 1) with a {f(1000 * step_m, 0)} mm road step, "
-           "standard vertical half-car")
+    hop_hz = math.sqrt(
+        (sus.stiffness_front_npm + sus.tyre_stiffness_front_npm)
+        / config.vehicle.unsprung_mass_front_kg
+    ) / (2 * math.pi)
+    why = (
+        "the paper gives no suspension parameters and no road input; ours are assumed "
+        f"(docs/model.md section 1) with a {f(1000 * step_m, 0)} mm road step, "
+        "standard vertical half-car"
+    )
     than = "shorter" if PAPER["fig12_disp_settle_s"] < 1 / hop_hz else "longer"
     return [
         f"| Fig. 11, sprung velocity: settling time | {P['fig11_vel_settle_s']} s | "

@@ -3,6 +3,7 @@ abstract's claim, why the numbers differ, the figures and the table of every run
 
 Each returns its lines (without a trailing newline); ``reproduce.py`` joins them in order.
 """
+
 from __future__ import annotations
 
 import math
@@ -73,12 +74,16 @@ def claim_section(claim_rows: list[str], verdict: dict) -> list[str]:
 
 def why_they_differ(n: Numbers) -> list[str]:
     """docs/model.md section 9 in plain words: the paper's errors and gaps."""
-    return ["## Why the numbers differ: where the paper is wrong or silent",
-            "",
-            "From docs/model.md section 9, in plain words:",
-            "",
-            *_equation_errors(n), *_figure_errors(n), *_parameter_errors(n),
-            ""]
+    return [
+        "## Why the numbers differ: where the paper is wrong or silent",
+        "",
+        "From docs/model.md section 9, in plain words:",
+        "",
+        *_equation_errors(n),
+        *_figure_errors(n),
+        *_parameter_errors(n),
+        "",
+    ]
 
 
 def _equation_errors(n: Numbers) -> list[str]:
@@ -182,15 +187,17 @@ def every_run(ctx: Context) -> list[str]:
     for sc, mode in RUNS:
         m = ctx.metrics(sc, mode)
         if m.get("ideal_stopping_distance_m") is None:
-            lines.append(f"| {sc} | {mode} | no braking: suspension run, see Fig. 11/12 "
-                         "| | | | | | | | |")
+            lines.append(
+                f"| {sc} | {mode} | no braking: suspension run, see Fig. 11/12 | | | | | | | | |"
+            )
             continue
         lines.append(
             f"| {sc} | {mode} | {f(m.get('stopping_distance_m'))} | "
             f"{f(m.get('stopping_time_s'))} | {f(m.get('mean_decel_mps2'))} | "
             f"{f(m.get('ideal_stopping_distance_m'))} | {f(m.get('oracle_stopping_distance_m'))} "
             f"| {f(m.get('braking_efficiency'), 3)} | {f(m.get('path_deviation_m'), 3)} | "
-            f"{f(m.get('heading_change_deg'))} | {f(m.get('max_sideslip_deg'))} |")
+            f"{f(m.get('heading_change_deg'))} | {f(m.get('max_sideslip_deg'))} |"
+        )
     lines += [
         "",
         "To look at any of these runs in full: `abgs run --scenario NAME --mode MODE --out DIR` "

@@ -34,7 +34,7 @@ from pathlib import Path
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-SHM_DIR = Path('/dev/shm')
+SHM_DIR = Path("/dev/shm")
 
 # ---------------------------------------------------------------- domain ids
 # 1..100 for these fixtures (0 is everyone's default; test_graph.py takes 100+).
@@ -51,14 +51,14 @@ def next_domain_id() -> int:
 def node_env(domain_id: int, base=None) -> dict:
     """Environment for a child node process on ``domain_id``, loopback discovery."""
     env = dict(os.environ if base is None else base)
-    for name in ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS'):
+    for name in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS"):
         env.pop(name, None)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env['ROS_DOMAIN_ID'] = str(domain_id)
-    env['PYTHONUNBUFFERED'] = '1'
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["PYTHONUNBUFFERED"] = "1"
     # the children import this checkout even when it is not installed
-    paths = [str(REPO_ROOT)] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p]
-    env['PYTHONPATH'] = os.pathsep.join(dict.fromkeys(paths))
+    paths = [str(REPO_ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
+    env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(paths))
     return env
 
 
@@ -66,10 +66,10 @@ def node_env(domain_id: int, base=None) -> dict:
 def ros_domain(monkeypatch):
     """Env dict for subprocesses on a ROS domain of this test; os.environ set too."""
     domain_id = next_domain_id()
-    monkeypatch.delenv('ROS_LOCALHOST_ONLY', raising=False)
-    monkeypatch.delenv('ROS_STATIC_PEERS', raising=False)
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain_id))
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
+    monkeypatch.delenv("ROS_STATIC_PEERS", raising=False)
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
     yield node_env(domain_id)
     clean_fastdds_shm()
 
@@ -111,10 +111,10 @@ class Spawner:
 
         ``proc.out()`` / ``proc.err()`` read what the process wrote so far.
         """
-        kwargs.setdefault('stdin', subprocess.DEVNULL)
-        kwargs.setdefault('cwd', str(REPO_ROOT))
+        kwargs.setdefault("stdin", subprocess.DEVNULL)
+        kwargs.setdefault("cwd", str(REPO_ROOT))
         captured = {}
-        for name in ('stdout', 'stderr'):
+        for name in ("stdout", "stderr"):
             if name not in kwargs:
                 f = tempfile.TemporaryFile()
                 self._files.append(f)
@@ -125,12 +125,14 @@ class Spawner:
         def reader(f):
             def read() -> str:
                 if f is None:
-                    return ''
+                    return ""
                 f.flush()
-                return Path(f'/proc/self/fd/{f.fileno()}').read_bytes().decode(errors='replace')
+                return Path(f"/proc/self/fd/{f.fileno()}").read_bytes().decode(errors="replace")
+
             return read
-        proc.out = reader(captured.get('stdout'))
-        proc.err = reader(captured.get('stderr'))
+
+        proc.out = reader(captured.get("stdout"))
+        proc.err = reader(captured.get("stderr"))
         return proc
 
     def kill_all(self):
@@ -162,43 +164,45 @@ def python_cmd(*args) -> list:
 
 
 # ----------------------------------------------------------- Fast DDS shm
-_FASTDDS_FILE = re.compile(r'^(sem\.)?(fastdds|fastrtps)_')
+_FASTDDS_FILE = re.compile(r"^(sem\.)?(fastdds|fastrtps)_")
 
 
 def _shm_names_in_use(shm_dir: Path):
     """Names in ``shm_dir`` that some live process maps or holds open."""
-    prefix = str(shm_dir).rstrip('/') + '/'
+    prefix = str(shm_dir).rstrip("/") + "/"
     used = set()
-    for pid in os.listdir('/proc'):
+    for pid in os.listdir("/proc"):
         if not pid.isdigit():
             continue
         try:
-            with open(f'/proc/{pid}/maps', encoding='utf-8', errors='replace') as maps:
+            with open(f"/proc/{pid}/maps", encoding="utf-8", errors="replace") as maps:
                 for line in maps:
                     i = line.find(prefix)
                     if i >= 0:
-                        name = line[i + len(prefix):].rstrip('\n')
-                        used.add(name[:-len(' (deleted)')] if name.endswith(' (deleted)') else name)
+                        name = line[i + len(prefix) :].rstrip("\n")
+                        used.add(
+                            name[: -len(" (deleted)")] if name.endswith(" (deleted)") else name
+                        )
         except OSError:
             pass
         try:
-            fds = os.listdir(f'/proc/{pid}/fd')
+            fds = os.listdir(f"/proc/{pid}/fd")
         except OSError:
             continue
         for fd in fds:
             try:
-                target = os.readlink(f'/proc/{pid}/fd/{fd}')
+                target = os.readlink(f"/proc/{pid}/fd/{fd}")
             except OSError:
                 continue
             if target.startswith(prefix):
-                used.add(target[len(prefix):])
+                used.add(target[len(prefix) :])
     return used
 
 
 def _lock_is_held(path: Path) -> bool:
     """True when some process holds a flock on ``path`` (Fast DDS's liveness lock)."""
     try:
-        with open(path, 'rb') as f:
+        with open(path, "rb") as f:
             try:
                 fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -213,11 +217,11 @@ def _lock_is_held(path: Path) -> bool:
 
 def _group_of(name: str) -> str:
     """'sem.fastdds_port7000_mutex', 'fastdds_port7000_el' -> 'fastdds_port7000'."""
-    if name.startswith('sem.'):
+    if name.startswith("sem."):
         name = name[4:]
-    for suffix in ('_mutex', '_el', '_sl'):
+    for suffix in ("_mutex", "_el", "_sl"):
         if name.endswith(suffix):
-            return name[:-len(suffix)]
+            return name[: -len(suffix)]
     return name
 
 
@@ -238,7 +242,7 @@ def clean_fastdds_shm(shm_dir: Path = SHM_DIR, min_age_s: float = 2.0) -> list:
         names = [n for n in os.listdir(shm_dir) if _FASTDDS_FILE.match(n)]
     except OSError:
         return []
-    if not names or not os.path.isdir('/proc/self/fd'):
+    if not names or not os.path.isdir("/proc/self/fd"):
         return []
     groups = {}
     for name in names:
@@ -257,7 +261,7 @@ def clean_fastdds_shm(shm_dir: Path = SHM_DIR, min_age_s: float = 2.0) -> list:
             continue
         if any(st.st_uid != uid or now - st.st_mtime < min_age_s for st in stats):
             continue
-        if any(p.name.endswith(('_el', '_sl')) and _lock_is_held(p) for p in paths):
+        if any(p.name.endswith(("_el", "_sl")) and _lock_is_held(p) for p in paths):
             continue
         for path in paths:
             try:

@@ -1,4 +1,5 @@
 """Numerical accuracy: step halving, and the plant against scipy's stiff Radau solver."""
+
 import math
 
 import numpy as np
@@ -15,7 +16,9 @@ from abgs_ros.sim.plant import PlantSession
 def stopping_distance(overrides, scenario="straight_dry", mode="abs"):
     config = load_config(overrides=overrides)
     result = run_inprocess(config, scenario, mode)
-    return compute_metrics(config, scenario, mode, "inprocess", result.series, 1.0)["stopping_distance_m"]
+    return compute_metrics(config, scenario, mode, "inprocess", result.series, 1.0)[
+        "stopping_distance_m"
+    ]
 
 
 def test_halving_the_physics_step():
@@ -47,15 +50,23 @@ def test_plant_against_radau(mode):
     for k in range(n):
         command = [min(max(c, 0.0), t_max) for c in commands[k]]
         delta = plant.driver.steering_angle_rad + corrections[k]
-        sol = solve_ivp(lambda t, s: model.derivative(list(s), command, delta), (0.0, h), y,
-                        method="Radau", rtol=1e-10, atol=1e-10)
+        sol = solve_ivp(
+            lambda t, s: model.derivative(list(s), command, delta),
+            (0.0, h),
+            y,
+            method="Radau",
+            rtol=1e-10,
+            atol=1e-10,
+        )
         y = sol.y[:, -1].copy()
-        y[OMEGA:OMEGA + 4] = np.maximum(y[OMEGA:OMEGA + 4], 0.0)  # the lock constraint
+        y[OMEGA : OMEGA + 4] = np.maximum(y[OMEGA : OMEGA + 4], 0.0)  # the lock constraint
         xy.append(y[[X, Y]].copy())
         if math.hypot(y[VX], y[VY]) < config.sim.stop_speed_mps:
             break
     onset = int(np.searchsorted(a["time_s"], config.scenario("straight_dry").brake_onset_s - 1e-12))
     path = np.array(xy)[onset:]
     radau = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
-    ours = compute_metrics(config, "straight_dry", mode, "inprocess", result.series, 1.0)["stopping_distance_m"]
+    ours = compute_metrics(config, "straight_dry", mode, "inprocess", result.series, 1.0)[
+        "stopping_distance_m"
+    ]
     assert abs(radau - ours) / ours < 1e-3

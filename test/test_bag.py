@@ -14,7 +14,6 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 import pytest
 import yaml
-
 from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
@@ -57,7 +56,11 @@ def _messages_of_step(k: int) -> list[tuple[str, object]]:
     wheels.data = [30.0 - 0.01 * k + 0.25 * i for i in range(4)]
     twist = TwistStamped()
     twist.header.stamp, twist.header.frame_id = _stamp(t), "base_link"
-    twist.twist.linear.x, twist.twist.linear.y, twist.twist.angular.z = 30.0 - 0.008 * k, 1e-3 * k, -2e-4 * k
+    twist.twist.linear.x, twist.twist.linear.y, twist.twist.angular.z = (
+        30.0 - 0.008 * k,
+        1e-3 * k,
+        -2e-4 * k,
+    )
     pose = PoseStamped()
     pose.header.stamp, pose.header.frame_id = _stamp(t), "odom"
     pose.pose.position.x, pose.pose.position.y = 0.03 * k, 1e-5 * k * k
@@ -110,12 +113,17 @@ def _assert_same_fields(original, decoded, path="msg"):
 
 def test_directory_layout(bag):
     directory, _ = bag
-    assert sorted(p.name for p in directory.iterdir()) == ["metadata.yaml", f"{directory.name}_0.mcap"]
+    assert sorted(p.name for p in directory.iterdir()) == [
+        "metadata.yaml",
+        f"{directory.name}_0.mcap",
+    ]
 
 
 def test_mcap_ros2_decodes_every_message_as_written(bag):
     directory, written = bag
-    decoded = list(read_ros2_messages(str(directory / f"{directory.name}_0.mcap"), log_time_order=False))
+    decoded = list(
+        read_ros2_messages(str(directory / f"{directory.name}_0.mcap"), log_time_order=False)
+    )
     assert len(decoded) == len(written) == STEPS * len(TOPICS)
     for (topic, original, _, t_ns), item in zip(written, decoded):
         assert item.channel.topic == topic
@@ -203,11 +211,17 @@ def test_bag_reader_returns_identical_bytes_in_order(bag):
     for path in (directory, directory / f"{directory.name}_0.mcap"):
         reader = BagReader(path)
         got = list(reader.messages())
-        assert [(m.topic, m.data, m.log_time_ns) for m in got] == [(t, d, ns) for t, _, d, ns in written]
-        assert all(m.type_name == TOPICS[m.topic] and m.publish_time_ns == m.log_time_ns for m in got)
+        assert [(m.topic, m.data, m.log_time_ns) for m in got] == [
+            (t, d, ns) for t, _, d, ns in written
+        ]
+        assert all(
+            m.type_name == TOPICS[m.topic] and m.publish_time_ns == m.log_time_ns for m in got
+        )
         assert [m.sequence for m in got if m.topic == "/clock"] == list(range(1, STEPS + 1))
         assert reader.problems == []
-        assert reader.topics() == {topic: (type_name, QOS, STEPS) for topic, type_name in TOPICS.items()}
+        assert reader.topics() == {
+            topic: (type_name, QOS, STEPS) for topic, type_name in TOPICS.items()
+        }
         assert reader.message_counts() == {topic: STEPS for topic in TOPICS}
     only = [m.topic for m in BagReader(directory).messages(topics=["/clock", "/vehicle/pose"])]
     assert only == [t for t, *_ in written if t in ("/clock", "/vehicle/pose")]
@@ -262,11 +276,10 @@ def test_writer_closed_early_or_by_an_exception_leaves_a_valid_bag(tmp_path):
     assert list(BagReader(tmp_path / "empty").messages()) == []
     assert BagReader(tmp_path / "empty").problems == []
 
-    with pytest.raises(RuntimeError):
-        with BagWriter(tmp_path / "crash", bag_name="rec") as writer:
-            writer.add_topic("/clock", "rosgraph_msgs/Clock", qos_profiles_yaml(10))
-            writer.write("/clock", serialize(Clock(clock=Time(sec=1))), 1_000_000_000)
-            raise RuntimeError("node stopped")
+    with pytest.raises(RuntimeError), BagWriter(tmp_path / "crash", bag_name="rec") as writer:
+        writer.add_topic("/clock", "rosgraph_msgs/Clock", qos_profiles_yaml(10))
+        writer.write("/clock", serialize(Clock(clock=Time(sec=1))), 1_000_000_000)
+        raise RuntimeError("node stopped")
     reader = BagReader(tmp_path / "crash")
     assert reader.problems == [] and (tmp_path / "crash" / "rec_0.mcap").exists()
     assert reader.topics()["/clock"] == ("rosgraph_msgs/msg/Clock", qos_profiles_yaml(10), 1)
@@ -291,7 +304,10 @@ def test_close_from_a_signal_handler_inside_write_waits_for_the_message(tmp_path
     writer.write("/clock", serialize(Clock(clock=Time(sec=2))), 2_000_000_000)
     assert writer.closed
     reader = BagReader(tmp_path / "sigterm")
-    assert reader.problems == [] and [m.log_time_ns for m in reader.messages()] == [10**9, 2 * 10**9]
+    assert reader.problems == [] and [m.log_time_ns for m in reader.messages()] == [
+        10**9,
+        2 * 10**9,
+    ]
     info = yaml.safe_load((tmp_path / "sigterm" / "metadata.yaml").read_text())
     assert info["rosbag2_bagfile_information"]["custom_data"] == {"stopped_by": "SIGTERM"}
 
@@ -316,8 +332,12 @@ _RECORDER = textwrap.dedent("""
 @pytest.mark.parametrize("how", ["SIGTERM", "SIGKILL"])
 def test_recorder_process_stopped_by_a_signal(tmp_path, how):
     root = Path(__file__).resolve().parents[1]
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")]))
-    run = subprocess.run([sys.executable, "-c", _RECORDER, str(tmp_path / "bag"), how], env=env, timeout=60)
+    env = dict(
+        os.environ, PYTHONPATH=os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", _RECORDER, str(tmp_path / "bag"), how], env=env, timeout=60
+    )
     reader = BagReader(tmp_path / "bag")
     got = list(reader.messages())
     count = len(got)
@@ -334,7 +354,9 @@ def test_recorder_process_stopped_by_a_signal(tmp_path, how):
 def test_writer_rejects_misuse(tmp_path):
     with BagWriter(tmp_path / "bag") as writer:
         writer.add_topic("/a", "std_msgs/msg/Float64")
-        assert writer.add_topic("/a", "std_msgs/Float64") == writer.add_topic("/a", "std_msgs/msg/Float64")
+        assert writer.add_topic("/a", "std_msgs/Float64") == writer.add_topic(
+            "/a", "std_msgs/msg/Float64"
+        )
         with pytest.raises(BagError):
             writer.add_topic("/a", "std_msgs/msg/Float64MultiArray")
         with pytest.raises(BagError):
@@ -351,8 +373,15 @@ def test_qos_profile_yaml():
     assert keep_last["reliability"] == "best_effort" and keep_last["durability"] == "volatile"
     assert keep_last["deadline"] == {"sec": 9223372036, "nsec": 854775807}
     assert list(keep_last) == [
-        "history", "depth", "reliability", "durability", "deadline", "lifespan",
-        "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions",
+        "history",
+        "depth",
+        "reliability",
+        "durability",
+        "deadline",
+        "lifespan",
+        "liveliness",
+        "liveliness_lease_duration",
+        "avoid_ros_namespace_conventions",
     ]
     assert yaml.safe_load(QOS)[0]["history"] == "keep_all"
     with pytest.raises(ValueError):

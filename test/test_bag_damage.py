@@ -5,6 +5,7 @@ then damaged the ways a disk, a copy or a killed recorder damages them.  How man
 steps are readable is found independently of abgs's reader, with mcap's own
 StreamReader.
 """
+
 from __future__ import annotations
 
 import json
@@ -34,12 +35,20 @@ PER_STEP = [topic for topic, _ in STEP_TOPICS]
 def _make_bag(directory: Path, compression: str) -> Path:
     config = load_config()
     result = run_inprocess(config, "straight_dry", "integrated")
-    metrics = compute_metrics(config, "straight_dry", "integrated", "graph", result.series,
-                              result.wall_time_s)
+    metrics = compute_metrics(
+        config, "straight_dry", "integrated", "graph", result.series, result.wall_time_s
+    )
     # 256 kB chunks: a dozen of them, so that damage in one leaves some read and some not
-    return write_run_bag(result.series, directory, config.sim.control_period_s, "straight_dry",
-                         "integrated", chunk_size=256 * 1024, compression=compression,
-                         metrics=metrics)
+    return write_run_bag(
+        result.series,
+        directory,
+        config.sim.control_period_s,
+        "straight_dry",
+        "integrated",
+        chunk_size=256 * 1024,
+        compression=compression,
+        metrics=metrics,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -97,8 +106,9 @@ def metric_rows(text: str) -> dict[str, str]:
 
 def assert_incomplete(code, err, text, read: int, total: int | None, out: Path):
     """Exit 1, one warning line, and report.md opening with how many steps were read."""
-    said = (f"read {read} of {total} steps" if total
-            else f"read {read} steps, of how many is not known")
+    said = (
+        f"read {read} of {total} steps" if total else f"read {read} steps, of how many is not known"
+    )
     assert code == 1
     assert len(err) == 1 and err[0].startswith("abgs: warning: "), err
     assert said in err[0]
@@ -144,8 +154,15 @@ def test_truncated_bag(whole, tmp_path, capsys):
     alone = tmp_path / "alone"
     alone.mkdir()
     shutil.copy(mcap, alone / mcap.name)
-    (alone / "parameters.yaml").write_text(yaml.safe_dump(
-        {"/**": {"ros__parameters": {"run": {"scenario": "straight_dry", "mode": "integrated"}}}}))
+    (alone / "parameters.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "/**": {
+                    "ros__parameters": {"run": {"scenario": "straight_dry", "mode": "integrated"}}
+                }
+            }
+        )
+    )
     code, err, text = report(alone / mcap.name, tmp_path / "out-alone", capsys)
     assert_incomplete(code, err, text, read, None, tmp_path / "out-alone")  # the total is lost
 
@@ -171,8 +188,9 @@ def test_flipped_byte_inside_a_chunk(whole, whole_uncompressed, tmp_path, capsys
         assert "CRC mismatch" in err[0]
 
 
-def _rewrite_without(directory: Path, out: Path, drops: dict[str, range],
-                     event: dict | None = None) -> None:
+def _rewrite_without(
+    directory: Path, out: Path, drops: dict[str, range], event: dict | None = None
+) -> None:
     """A whole, well-formed bag (summary and metadata.yaml agree with it) in which each
     topic of ``drops`` lacks the messages numbered as given; ``event`` is added to
     /diagnostics/events (as the plant publishes a fallback)."""
@@ -193,16 +211,21 @@ def _rewrite_without(directory: Path, out: Path, drops: dict[str, range],
     shutil.copy(directory / "metrics.json", out / "metrics.json")
 
 
-@pytest.mark.parametrize("topic, drop, read", [
-    ("/vehicle/pose", range(1000, 1100), 1000),  # stamped: reading that topic stops at the gap
-    ("/wheel_speeds", range(1000, 1100), None),  # not stamped: only its count shows it
-    ("/brake_torque", range(3000, 10**6), 3000),  # a controller topic short, no fallback event
-])
+@pytest.mark.parametrize(
+    "topic, drop, read",
+    [
+        ("/vehicle/pose", range(1000, 1100), 1000),  # stamped: reading that topic stops at the gap
+        ("/wheel_speeds", range(1000, 1100), None),  # not stamped: only its count shows it
+        ("/brake_torque", range(3000, 10**6), 3000),  # a controller topic short, no fallback event
+    ],
+)
 def test_a_topic_missing_some_messages(whole, tmp_path, capsys, topic, drop, read):
     directory, _, steps = whole
     bag = tmp_path / "missing"
     _rewrite_without(directory, bag, {topic: drop})
-    assert BagReader(bag).message_counts()[topic] == steps - len(range(steps)[drop.start:drop.stop])
+    assert BagReader(bag).message_counts()[topic] == steps - len(
+        range(steps)[drop.start : drop.stop]
+    )
     assert BagReader(bag).problems == []  # well-formed: only the counts tell
     read = steps - len(drop) if read is None else read
     code, err, text = report(bag, tmp_path / "out", capsys)
@@ -216,10 +239,19 @@ def test_a_controller_the_plant_replaced_is_not_damage(whole, tmp_path, capsys):
     directory, _, steps = whole
     bag = tmp_path / "killed"
     gone = range(2000, 10**6)
-    event = {"kind": "fallback", "controller": "slip_controller", "topic": "brake_torque",
-             "fallback": "driver request", "time_s": 2.0}
-    _rewrite_without(directory, bag, {t: gone for t in ("/wheel_slip", "/brake_torque",
-                                                        "/diagnostics/slip_target")}, event)
+    event = {
+        "kind": "fallback",
+        "controller": "slip_controller",
+        "topic": "brake_torque",
+        "fallback": "driver request",
+        "time_s": 2.0,
+    }
+    _rewrite_without(
+        directory,
+        bag,
+        {t: gone for t in ("/wheel_slip", "/brake_torque", "/diagnostics/slip_target")},
+        event,
+    )
     metrics = json.loads((bag / "metrics.json").read_text())
     metrics.update(messages=BagReader(bag).message_counts(), fallbacks=[event])
     (bag / "metrics.json").write_text(json.dumps(metrics))
@@ -240,8 +272,11 @@ def test_metadata_yaml_disagreeing_with_the_file(whole, tmp_path, capsys):
     bag, _ = _copy(directory, tmp_path, "metadata")
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())
     info = meta["rosbag2_bagfile_information"]
-    pose = next(t for t in info["topics_with_message_count"]
-                if t["topic_metadata"]["name"] == "/vehicle/pose")
+    pose = next(
+        t
+        for t in info["topics_with_message_count"]
+        if t["topic_metadata"]["name"] == "/vehicle/pose"
+    )
     pose["message_count"] += 500
     (bag / "metadata.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
     code, err, text = report(bag, tmp_path / "out", capsys)
@@ -268,14 +303,23 @@ def test_subprocess_one_line_no_traceback(whole, tmp_path):
     data = mcap.read_bytes()
     mcap.write_bytes(data[: len(data) // 3])
     read = readable_steps(mcap)
-    env = dict(os.environ,
-               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    proc = subprocess.run([sys.executable, "-m", "abgs_ros.cli", "report", str(mcap), "--out",
-                           str(tmp_path / "out")], capture_output=True, text=True, timeout=120,
-                          env=env, cwd=ROOT)
+    env = dict(
+        os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])
+    )
+    proc = subprocess.run(
+        [sys.executable, "-m", "abgs_ros.cli", "report", str(mcap), "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+        cwd=ROOT,
+    )
     assert proc.returncode == 1, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("abgs: warning: ")
     assert "Traceback" not in proc.stderr
-    assert (tmp_path / "out" / "report.md").read_text().startswith(
-        f"**Incomplete bag**: read {read} of {steps} steps")
+    assert (
+        (tmp_path / "out" / "report.md")
+        .read_text()
+        .startswith(f"**Incomplete bag**: read {read} of {steps} steps")
+    )

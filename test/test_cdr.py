@@ -1,4 +1,5 @@
 """The lockstep's CDR encoders against rosidl's own serialization, both ways."""
+
 import math
 
 import pytest
@@ -39,14 +40,31 @@ def test_twist_and_accel(cls, frame):
     msg = deserialize_message(cdr.encode_twist(stamp, frame, (1.0, 2.0, 3.0), (4.0, 5.0, 6.0)), cls)
     body = msg.twist if cls is TwistStamped else msg.accel
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (3, 141, frame)
-    assert (body.linear.x, body.linear.y, body.linear.z, body.angular.x, body.angular.y, body.angular.z) == (
-        1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
+    assert (
+        body.linear.x,
+        body.linear.y,
+        body.linear.z,
+        body.angular.x,
+        body.angular.y,
+        body.angular.z,
+    ) == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
     assert cdr.decode_stamped(serialize_message(msg), 6) == (stamp, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
 
 
 def test_pose_and_clock():
-    msg = deserialize_message(cdr.encode_pose(12, "odom", (1.0, 2.0, 0.0), (0.0, 0.0, 0.5, 0.75)), PoseStamped)
+    msg = deserialize_message(
+        cdr.encode_pose(12, "odom", (1.0, 2.0, 0.0), (0.0, 0.0, 0.5, 0.75)), PoseStamped
+    )
     p, q = msg.pose.position, msg.pose.orientation
-    assert (p.x, p.y, p.z, q.x, q.y, q.z, q.w, msg.header.frame_id) == (1.0, 2.0, 0.0, 0.0, 0.0, 0.5, 0.75, "odom")
+    assert (p.x, p.y, p.z, q.x, q.y, q.z, q.w, msg.header.frame_id) == (
+        1.0,
+        2.0,
+        0.0,
+        0.0,
+        0.0,
+        0.5,
+        0.75,
+        "odom",
+    )
     clock = deserialize_message(cdr.encode_clock(5 * cdr.NS + 7), Clock).clock
     assert (clock.sec, clock.nanosec) == (5, 7)

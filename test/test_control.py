@@ -1,6 +1,7 @@
 """The controllers against independent references: the actuator and tyre models of the
 plant, the oracle's limit, a controller that is given the true state, and the criteria
 of the issue "Controllers to the physical limit"."""
+
 import math
 
 import numpy as np
@@ -41,7 +42,9 @@ def test_actuator_model_follows_the_plant(config):
     sc = config.scenario("straight_dry")
     plant = VehicleModel(config, Road.for_scenario(config, sc))
     a = config.actuator
-    model = ActuatorModel(a.time_constant_s, a.rate_limit_nmps, a.max_torque_nm, config.sim.control_period_s)
+    model = ActuatorModel(
+        a.time_constant_s, a.rate_limit_nmps, a.max_torque_nm, config.sim.control_period_s
+    )
     y = plant.initial_state(25.0)
     rng = np.random.default_rng(3)
     commands = np.concatenate([np.full(50, 1500.0), rng.uniform(0.0, 1500.0, 300), np.zeros(50)])
@@ -53,7 +56,9 @@ def test_actuator_model_follows_the_plant(config):
     assert worst < 0.5  # N m, of up to 1500 (Heun against the exact solution)
 
 
-@pytest.mark.parametrize("name", ["asphalt_dry", "asphalt_wet", "asphalt_wet_mu04", "snow", "cobblestone_dry"])
+@pytest.mark.parametrize(
+    "name", ["asphalt_dry", "asphalt_wet", "asphalt_wet_mu04", "snow", "cobblestone_dry"]
+)
 @pytest.mark.parametrize("lateral", [0.0, 0.04])
 def test_curve_fit_recovers_the_surface(config, name, lateral):
     """Noise-free combined-slip samples of a Burckhardt surface in, its peak out."""
@@ -99,9 +104,12 @@ def test_controller_is_not_told_the_surface(config):
 
 def test_deterministic(config):
     """Same inputs, same outputs, bit for bit."""
+
     def run():
         plant = PlantSession(config, "brake_in_turn_wet")
-        ctl = make_controllers(config, "brake_in_turn_wet", "integrated", plant.driver.understeer_gradient)
+        ctl = make_controllers(
+            config, "brake_in_turn_wet", "integrated", plant.driver.understeer_gradient
+        )
         out = []
         for _ in range(900):
             s = plant.sensors()
@@ -110,6 +118,7 @@ def test_deterministic(config):
             out.append((*slip, *torque, delta, *ctl.slip.targets))
             plant.advance(torque, delta)
         return out
+
     assert run() == run()
 
 
@@ -211,4 +220,8 @@ def test_split_mu_keeps_the_line():
     m, _, _ = metrics("split_mu", "integrated")
     assert m["heading_change_deg"] <= 2.0
     assert m["path_deviation_m"] <= 0.3
-    assert m["oracle_stopping_distance_m"] < m["stopping_distance_m"] < 1.3 * m["oracle_stopping_distance_m"]
+    assert (
+        m["oracle_stopping_distance_m"]
+        < m["stopping_distance_m"]
+        < 1.3 * m["oracle_stopping_distance_m"]
+    )

@@ -18,6 +18,7 @@ docstrings, prose). A reference is
 
 Each one that does not resolve fails the test, named with its file and line.
 """
+
 from __future__ import annotations
 
 import re
@@ -40,9 +41,13 @@ HEADING_REF = re.compile(rf"{_DOC}`?,?\s+\"(?P<heading>[^\"\n]+)\"")
 BARE_SECTIONS = re.compile(_SECTIONS)
 # a path in prose: not part of a longer path, a URL, a module name or a variable
 _BEFORE = r"(?<![\w./$~@{-])"
-REPO_PATH = re.compile(_BEFORE + r"(?P<path>(?:abgs_ros|config|docs|test|launch)(?:/[\w.*-]*[\w*])+/?)")
-PACKAGE_PATH = re.compile(_BEFORE + r"(?P<path>(?:model|control|sim|ros|io|nodes|transport|tools)"
-                                    r"(?:/[\w-]+)*/[\w-]+\.py)\b")
+REPO_PATH = re.compile(
+    _BEFORE + r"(?P<path>(?:abgs_ros|config|docs|test|launch)(?:/[\w.*-]*[\w*])+/?)"
+)
+PACKAGE_PATH = re.compile(
+    _BEFORE + r"(?P<path>(?:model|control|sim|ros|io|nodes|transport|tools)"
+    r"(?:/[\w-]+)*/[\w-]+\.py)\b"
+)
 PACKAGE_DIRS = ("abgs_ros", "abgs_ros/ros")  # where a package path may start
 MD_LINK = re.compile(r"\[[^\]\n]*\]\((?P<target>[^)\s]+)\)")
 FENCE = re.compile(r"^\s*(```|~~~)")
@@ -59,8 +64,11 @@ def scanned_files(root: Path) -> list[Path]:
         if path.is_file():
             files.append(path)
         elif path.is_dir():
-            files.extend(p for p in sorted(path.rglob("*"))
-                         if p.is_file() and p.suffix in TEXT_SUFFIXES and "__pycache__" not in p.parts)
+            files.extend(
+                p
+                for p in sorted(path.rglob("*"))
+                if p.is_file() and p.suffix in TEXT_SUFFIXES and "__pycache__" not in p.parts
+            )
     return files
 
 
@@ -164,8 +172,11 @@ def broken_references(root: Path = ROOT) -> list[str]:
                 continue
             for number in section_numbers(match["sections"]):
                 if number not in doc.numbers:
-                    fail(match.start(), f"{match['doc']} has no section {number} "
-                                        f"(its sections: {', '.join(doc.numbers) or 'none'})")
+                    fail(
+                        match.start(),
+                        f"{match['doc']} has no section {number} "
+                        f"(its sections: {', '.join(doc.numbers) or 'none'})",
+                    )
         for match in ANCHOR_REF.finditer(text):
             doc = document(root / match["doc"])
             if doc is None:
@@ -177,14 +188,14 @@ def broken_references(root: Path = ROOT) -> list[str]:
             if doc is None:
                 fail(match.start(), f"{match['doc']} does not exist")
             elif not doc.has_heading(match["heading"]):
-                fail(match.start(), f"{match['doc']} has no heading \"{match['heading']}\"")
+                fail(match.start(), f'{match["doc"]} has no heading "{match["heading"]}"')
         if path.suffix == ".md":
             own = document(path)
             if own is not None and own.numbers:  # a numbered document: its bare "section N"
                 for match in BARE_SECTIONS.finditer(text):
                     if any(a <= match.start() < b for a, b in claimed):
                         continue
-                    if re.search(r"paper's\s+$", text[max(0, match.start() - 12):match.start()]):
+                    if re.search(r"paper's\s+$", text[max(0, match.start() - 12) : match.start()]):
                         continue
                     for number in section_numbers(match["sections"]):
                         if number not in own.numbers:
@@ -227,7 +238,9 @@ def outside_references(root: Path = ROOT) -> list[str]:
 # ------------------------------------------------------------------------ tests
 def test_every_reference_resolves():
     problems = broken_references()
-    assert not problems, "references to files or sections that do not exist:\n" + "\n".join(problems)
+    assert not problems, "references to files or sections that do not exist:\n" + "\n".join(
+        problems
+    )
 
 
 def test_nothing_points_outside_the_repository():
@@ -249,26 +262,46 @@ def test_the_scanner_finds_broken_references(tmp_path):
     (tmp_path / "docs").mkdir()
     (tmp_path / "abgs_ros" / "sim").mkdir(parents=True)
     (tmp_path / "abgs_ros" / "sim" / "schedule.py").write_text("")
-    (tmp_path / doc).write_text("# Guide\n\n## 1. First\n\n### 1.1 Detail\n\n## 2. Second\n\n"
-                                "See section 2 and " + "section" + " 3.\n\n"
-                                "[ok](guide.md#2-second) [bad](guide.md#" + "nope) [gone](" + "gone.md)\n")
-    code = "\n".join([
-        f"# {doc} section 2, {doc} sections 1-2 and {doc} section 1.1 resolve",
-        f"# {doc} " + "section 4 does not",
-        f"# {doc}#" + "1-first resolves, " + f"{doc}#" + "third does not",
-        f"# {doc} \"Second\" resolves, {doc} \"" + "Fourth\" does not",
-        "# " + "abgs_ros/sim/schedule.py and " + "sim/schedule.py resolve; "
-        + "abgs_ros/sim/" + "engine.py, " + "control/" + "slip.py, " + "docs/" + "missing.md and "
-        + "config/" + "*.yaml do not",
-        "# also " + "../" + "shared/X and " + "MO" + "DEL.md",
-    ])
+    (tmp_path / doc).write_text(
+        "# Guide\n\n## 1. First\n\n### 1.1 Detail\n\n## 2. Second\n\n"
+        "See section 2 and " + "section" + " 3.\n\n"
+        "[ok](guide.md#2-second) [bad](guide.md#" + "nope) [gone](" + "gone.md)\n"
+    )
+    code = "\n".join(
+        [
+            f"# {doc} section 2, {doc} sections 1-2 and {doc} section 1.1 resolve",
+            f"# {doc} " + "section 4 does not",
+            f"# {doc}#" + "1-first resolves, " + f"{doc}#" + "third does not",
+            f'# {doc} "Second" resolves, {doc} "' + 'Fourth" does not',
+            "# "
+            + "abgs_ros/sim/schedule.py and "
+            + "sim/schedule.py resolve; "
+            + "abgs_ros/sim/"
+            + "engine.py, "
+            + "control/"
+            + "slip.py, "
+            + "docs/"
+            + "missing.md and "
+            + "config/"
+            + "*.yaml do not",
+            "# also " + "../" + "shared/X and " + "MO" + "DEL.md",
+        ]
+    )
     (tmp_path / "abgs_ros" / "mod.py").write_text(code + "\n")
     problems = broken_references(tmp_path)
     text = "\n".join(problems)
-    for expected in ("has no section 4", "has no heading with anchor #third", 'has no heading "Fourth"',
-                     "abgs_ros/sim/engine.py does not exist", "control/slip.py does not exist",
-                     "docs/" + "missing.md does not exist", "config/" + "*.yaml matches no file",
-                     "no section 3 in this document", "link to guide.md#nope", "link to gone.md"):
+    for expected in (
+        "has no section 4",
+        "has no heading with anchor #third",
+        'has no heading "Fourth"',
+        "abgs_ros/sim/engine.py does not exist",
+        "control/slip.py does not exist",
+        "docs/" + "missing.md does not exist",
+        "config/" + "*.yaml matches no file",
+        "no section 3 in this document",
+        "link to guide.md#nope",
+        "link to gone.md",
+    ):
         assert expected in text, (expected, problems)
     assert len(problems) == 10, problems
     outside = outside_references(tmp_path)

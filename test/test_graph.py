@@ -3,6 +3,7 @@
 Each test starts the four nodes as processes on a ROS domain of its own; the
 launcher kills every process it started, also when a test fails.
 """
+
 import json
 import os
 import signal
@@ -16,13 +17,24 @@ import yaml
 from abgs_ros.io.bag import BagReader
 from abgs_ros.io.bag_series import series_from_bag
 from abgs_ros.model.params import load_config
-from abgs_ros.ros.transport.contract import STEP_TOPICS
 from abgs_ros.ros.tools.launcher import run_graph
+from abgs_ros.ros.transport.contract import STEP_TOPICS
 from abgs_ros.sim.engine import run_inprocess
 from abgs_ros.sim.metrics import compute_metrics
 
-NOT_PHYSICS = {"engine", "wall_time_s", "real_time_factor", "messages", "fallbacks", "events",
-               "missing_messages", "logs", "median_step_us", "run_id", "namespace"}
+NOT_PHYSICS = {
+    "engine",
+    "wall_time_s",
+    "real_time_factor",
+    "messages",
+    "fallbacks",
+    "events",
+    "missing_messages",
+    "logs",
+    "median_step_us",
+    "run_id",
+    "namespace",
+}
 STEP_NAMES = ["/" + t.name.lstrip("/") for t in STEP_TOPICS]
 _DOMAINS = iter(range(100 + os.getpid() % 40 * 2, 200))  # conftest: 1..100, replay: 200..229
 
@@ -38,7 +50,9 @@ def config():
 
 def inprocess(config, scenario, mode):
     result = run_inprocess(config, scenario, mode)
-    return result, compute_metrics(config, scenario, mode, "inprocess", result.series, result.wall_time_s)
+    return result, compute_metrics(
+        config, scenario, mode, "inprocess", result.series, result.wall_time_s
+    )
 
 
 def physics(metrics: dict) -> dict:
@@ -68,8 +82,10 @@ def test_nothing_lost(config, straight_dry_run):
     assert {n: summary[n] for n in STEP_NAMES} == {n: steps for n in STEP_NAMES}
     meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["storage_identifier"] == "mcap"
-    listed = {t["topic_metadata"]["name"]: (t["topic_metadata"]["type"], t["message_count"])
-              for t in meta["topics_with_message_count"]}
+    listed = {
+        t["topic_metadata"]["name"]: (t["topic_metadata"]["type"], t["message_count"])
+        for t in meta["topics_with_message_count"]
+    }
     for topic in STEP_TOPICS:
         name = "/" + topic.name.lstrip("/")
         assert listed[name] == (topic.type_name, steps)
@@ -103,14 +119,25 @@ def test_two_runs_give_identical_payloads(config, straight_dry_run, tmp_path):
         for m in BagReader(path).messages():
             per_topic.setdefault(m.topic, []).append(m.data)
         return {k: v for k, v in per_topic.items() if k in STEP_NAMES}
+
     assert payloads(out) == payloads(again)
 
 
 def test_any_start_order(config, tmp_path):
     result, reference = inprocess(config, "split_mu", "integrated")
-    graph = run_graph(config, "split_mu", "integrated", tmp_path / "late", domain_id=domain(),
-                      start_delays_s={"plant": 0.0, "recorder": 0.0,
-                                      "slip_controller": 2.0, "steering_controller": 2.0})
+    graph = run_graph(
+        config,
+        "split_mu",
+        "integrated",
+        tmp_path / "late",
+        domain_id=domain(),
+        start_delays_s={
+            "plant": 0.0,
+            "recorder": 0.0,
+            "slip_controller": 2.0,
+            "steering_controller": 2.0,
+        },
+    )
     assert physics(graph) == physics(reference)
 
 
@@ -138,34 +165,53 @@ def test_killed_slip_controller_falls_back(config, tmp_path):
                 if msg.clock.sec >= 1 and not killed.is_set():  # t = 1 s: braking since 0.5 s
                     os.killpg(procs["slip_controller"].pid, signal.SIGKILL)
                     killed.set()
-            node.create_subscription(Clock, "/clock", on_clock, QoSProfile(depth=10,
-                                     reliability=ReliabilityPolicy.BEST_EFFORT))
+
+            node.create_subscription(
+                Clock,
+                "/clock",
+                on_clock,
+                QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
+            )
             deadline = time.monotonic() + 120
             while not killed.is_set() and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.1)
             executor.shutdown()
             node.destroy_node()
             rclpy.shutdown(context=context)
+
         threading.Thread(target=watch, daemon=True).start()
 
     out = tmp_path / "killed"
     # the root namespace: the watcher listens to /clock
-    graph = run_graph(config, "straight_dry", "abs", out, domain_id=dom, on_started=kill_when_braking,
-                      namespace="/")
+    graph = run_graph(
+        config,
+        "straight_dry",
+        "abs",
+        out,
+        domain_id=dom,
+        on_started=kill_when_braking,
+        namespace="/",
+    )
     assert killed.is_set()
     fallbacks = graph["fallbacks"]
     assert fallbacks and fallbacks[0]["controller"] == "slip_controller"
     assert fallbacks[0]["fallback"] == "driver request" and fallbacks[0]["time_s"] >= 1.0
     steps = graph["steps"]
-    plant_topics = [n for n in STEP_NAMES if n not in ("/wheel_slip", "/brake_torque", "/diagnostics/slip_target")]
+    plant_topics = [
+        n
+        for n in STEP_NAMES
+        if n not in ("/wheel_slip", "/brake_torque", "/diagnostics/slip_target")
+    ]
     for name in plant_topics:
         assert graph["messages"][name] == steps
     assert graph["messages"]["/brake_torque"] < steps
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import String
 
-    events = [json.loads(deserialize_message(m.data, String).data)
-              for m in BagReader(out).messages(["/diagnostics/events"])]
+    events = [
+        json.loads(deserialize_message(m.data, String).data)
+        for m in BagReader(out).messages(["/diagnostics/events"])
+    ]
     assert any(e["kind"] == "fallback" for e in events)
     # conventional braking from then on: the wheels lock and the stop is longer than with ABS
     _, reference = inprocess(config, "straight_dry", "abs")
@@ -192,15 +238,28 @@ def test_a_run_on_a_fallback_exits_1_and_says_so(monkeypatch, capsys, tmp_path):
     """The run completed, but not with the controllers asked for: never status 0."""
     from abgs_ros import cli
 
-    fallback = {"kind": "fallback", "controller": "slip_controller", "fallback": "driver request",
-                "time_s": 1.234, "step": 1234}
+    fallback = {
+        "kind": "fallback",
+        "controller": "slip_controller",
+        "fallback": "driver request",
+        "time_s": 1.234,
+        "step": 1234,
+    }
 
     def fake_run_one(config, scenario, mode, engine, out, progress=None, **_):
-        return {"scenario": scenario, "mode": mode, "engine": engine, "steps": 10,
-                "sim_time_s": 0.01, "fallbacks": [fallback]}
+        return {
+            "scenario": scenario,
+            "mode": mode,
+            "engine": engine,
+            "steps": 10,
+            "sim_time_s": 0.01,
+            "fallbacks": [fallback],
+        }
+
     monkeypatch.setattr(cli, "run_one", fake_run_one)
-    status = cli.main(["run", "--scenario", "straight_dry", "--engine", "graph",
-                       "--out", str(tmp_path / "r")])
+    status = cli.main(
+        ["run", "--scenario", "straight_dry", "--engine", "graph", "--out", str(tmp_path / "r")]
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 1
     assert err[-1].startswith("abgs: error: the run completed on a fallback (slip_controller")

@@ -4,6 +4,7 @@ The reference for every number is the in-process engine with the configuration t
 plant was given: a graph that heard another graph, or a recorder that used its own
 defaults, would differ from it.
 """
+
 import json
 import time
 
@@ -14,11 +15,25 @@ from abgs_ros.model.params import load_config
 from abgs_ros.sim.engine import run_inprocess
 from abgs_ros.sim.metrics import compute_metrics
 
-NOT_PHYSICS = {"engine", "wall_time_s", "real_time_factor", "messages", "fallbacks", "events",
-               "missing_messages", "logs", "median_step_us", "run_id", "namespace"}
-MODULES = {"plant": "abgs_ros.ros.nodes.plant_node", "slip_controller": "abgs_ros.ros.nodes.slip_controller_node",
-           "steering_controller": "abgs_ros.ros.nodes.steering_controller_node",
-           "recorder": "abgs_ros.ros.nodes.recorder_node"}
+NOT_PHYSICS = {
+    "engine",
+    "wall_time_s",
+    "real_time_factor",
+    "messages",
+    "fallbacks",
+    "events",
+    "missing_messages",
+    "logs",
+    "median_step_us",
+    "run_id",
+    "namespace",
+}
+MODULES = {
+    "plant": "abgs_ros.ros.nodes.plant_node",
+    "slip_controller": "abgs_ros.ros.nodes.slip_controller_node",
+    "steering_controller": "abgs_ros.ros.nodes.steering_controller_node",
+    "recorder": "abgs_ros.ros.nodes.recorder_node",
+}
 
 
 def physics(metrics: dict) -> dict:
@@ -32,8 +47,20 @@ def reference(scenario: str, mode: str, overrides=None) -> dict:
 
 
 def abgs_run(spawn, env, scenario, mode, out, *extra):
-    cmd = python_cmd("-m", "abgs_ros.cli", "run", "--engine", "graph", "--scenario", scenario,
-                     "--mode", mode, "--out", out, *extra)
+    cmd = python_cmd(
+        "-m",
+        "abgs_ros.cli",
+        "run",
+        "--engine",
+        "graph",
+        "--scenario",
+        scenario,
+        "--mode",
+        mode,
+        "--out",
+        out,
+        *extra,
+    )
     return spawn(cmd, env=env)
 
 
@@ -51,24 +78,30 @@ def test_three_graphs_on_one_domain_give_their_solo_numbers(spawn, ros_domain, t
         metrics = json.loads((tmp_path / scenario / "metrics.json").read_text())
         assert physics(metrics) == physics(reference(scenario, mode)), scenario
         steps = metrics["steps"]
-        assert all(n == steps for name, n in metrics["messages"].items()
-                   if name not in ("/diagnostics/events", "/diagnostics/run_status",
-                                   "/diagnostics/run_config")), metrics["messages"]
-    namespaces = {json.loads((tmp_path / s / "metrics.json").read_text())["namespace"]
-                  for s, _ in runs}
+        assert all(
+            n == steps
+            for name, n in metrics["messages"].items()
+            if name
+            not in ("/diagnostics/events", "/diagnostics/run_status", "/diagnostics/run_config")
+        ), metrics["messages"]
+    namespaces = {
+        json.loads((tmp_path / s / "metrics.json").read_text())["namespace"] for s, _ in runs
+    }
     assert len(namespaces) == 3
 
 
 def test_a_second_graph_in_one_namespace_refuses_at_once(spawn, ros_domain, tmp_path):
-    first = abgs_run(spawn, ros_domain, "straight_dry", "abs", tmp_path / "first",
-                     "--namespace", "/shared")
+    first = abgs_run(
+        spawn, ros_domain, "straight_dry", "abs", tmp_path / "first", "--namespace", "/shared"
+    )
     deadline = time.monotonic() + 60
     while not list((tmp_path / "first").glob("*.mcap")) and time.monotonic() < deadline:
         time.sleep(0.1)  # the recorder opens its bag once it joined the run
     time.sleep(1.0)
     started = time.monotonic()
-    second = abgs_run(spawn, ros_domain, "split_mu", "integrated", tmp_path / "second",
-                      "--namespace", "/shared")
+    second = abgs_run(
+        spawn, ros_domain, "split_mu", "integrated", tmp_path / "second", "--namespace", "/shared"
+    )
     status, _, err = finish(second, 60)
     assert status == 1
     lines = err.strip().splitlines()
@@ -90,10 +123,19 @@ def node(spawn, env, name, *params):
 def test_nodes_started_by_hand_adopt_the_plants_parameters(spawn, ros_domain, tmp_path):
     """The plant alone is told the scenario and the mass; the metrics are of that run."""
     out = tmp_path / "by_hand"
-    others = [node(spawn, ros_domain, "recorder", f"recorder.output_dir:={out}"),
-              node(spawn, ros_domain, "slip_controller"), node(spawn, ros_domain, "steering_controller")]
-    plant = node(spawn, ros_domain, "plant", "run.scenario:=straight_wet", "run.mode:=abs",
-                 "vehicle.mass_kg:=1650.0")
+    others = [
+        node(spawn, ros_domain, "recorder", f"recorder.output_dir:={out}"),
+        node(spawn, ros_domain, "slip_controller"),
+        node(spawn, ros_domain, "steering_controller"),
+    ]
+    plant = node(
+        spawn,
+        ros_domain,
+        "plant",
+        "run.scenario:=straight_wet",
+        "run.mode:=abs",
+        "vehicle.mass_kg:=1650.0",
+    )
     assert finish(plant)[0] == 0, plant.err()
     for proc in others:
         assert finish(proc, 60)[0] == 0, proc.err()
@@ -104,21 +146,27 @@ def test_nodes_started_by_hand_adopt_the_plants_parameters(spawn, ros_domain, tm
     assert physics(metrics) == physics(reference("straight_wet", "abs", overrides))
 
 
-@pytest.mark.parametrize("who, given, key", [
-    ("slip_controller", "run.mode:=none", "run.mode"),
-    ("recorder", "run.scenario:=split_mu", "run.scenario"),
-    ("steering_controller", "vehicle.mass_kg:=3000.0", "vehicle.mass_kg"),
-])
-def test_a_node_given_other_values_refuses_naming_the_keys(spawn, ros_domain, tmp_path, who, given,
-                                                            key):
+@pytest.mark.parametrize(
+    "who, given, key",
+    [
+        ("slip_controller", "run.mode:=none", "run.mode"),
+        ("recorder", "run.scenario:=split_mu", "run.scenario"),
+        ("steering_controller", "vehicle.mass_kg:=3000.0", "vehicle.mass_kg"),
+    ],
+)
+def test_a_node_given_other_values_refuses_naming_the_keys(
+    spawn, ros_domain, tmp_path, who, given, key
+):
     out = tmp_path / "refused"
     params = {"recorder": [f"recorder.output_dir:={out}"]}
     if who in params:
         params[who].append(given)
     else:
         params[who] = [given]
-    procs = {name: node(spawn, ros_domain, name, *params.get(name, []))
-             for name in ("recorder", "slip_controller", "steering_controller", "plant")}
+    procs = {
+        name: node(spawn, ros_domain, name, *params.get(name, []))
+        for name in ("recorder", "slip_controller", "steering_controller", "plant")
+    }
     started = time.monotonic()
     status, _, err = finish(procs[who], 60)
     assert status == 2, err
@@ -157,8 +205,17 @@ def test_two_runs_into_one_directory_refuse(spawn, ros_domain, tmp_path):
     while not list(out.glob("*.mcap")) and time.monotonic() < deadline:
         time.sleep(0.1)
     for engine in ("graph", "inprocess"):
-        cmd = python_cmd("-m", "abgs_ros.cli", "run", "--engine", engine, "--scenario",
-                         "straight_dry", "--out", out)
+        cmd = python_cmd(
+            "-m",
+            "abgs_ros.cli",
+            "run",
+            "--engine",
+            engine,
+            "--scenario",
+            "straight_dry",
+            "--out",
+            out,
+        )
         second = spawn(cmd, env=ros_domain)
         status, _, err = finish(second, 60)
         assert status == 1 and "in use by another run" in err, err
@@ -181,7 +238,7 @@ def pid_of(module: str, parent: int) -> int:
                 stat = (entry / "stat").read_text()
             except OSError:
                 continue
-            ppid = int(stat[stat.rindex(")") + 2:].split()[1])
+            ppid = int(stat[stat.rindex(")") + 2 :].split()[1])
             if ppid == parent and module.encode() in cmdline:
                 return int(entry.name)
     raise LookupError(module)

@@ -1,5 +1,6 @@
 """The kernels' array layouts (abgs_ros/model/layout.py): every slot declared once, every
 index in range, every name packed, and the generated constants what numba compiles in."""
+
 import dis
 import math
 
@@ -17,8 +18,9 @@ from abgs_ros.model.params import load_config
 from abgs_ros.model.vehicle import Road, VehicleModel, plant_parameters
 
 MODULES = (kernel, slip_kernel)
-LAYOUTS = [(m, name) for m in MODULES for name, value in vars(m).items()
-           if isinstance(value, Layout)]
+LAYOUTS = [
+    (m, name) for m in MODULES for name, value in vars(m).items() if isinstance(value, Layout)
+]
 
 
 @pytest.fixture(scope="module")
@@ -30,8 +32,12 @@ def test_the_kernels_declare_their_layouts():
     names = {name for _, name in LAYOUTS}
     assert {"STATE", "PARAMETERS", "SURFACE", "ROAD"} <= names
     assert {"CONFIG", "WHEEL_STATE", "SCALAR_STATE", "TWIST"} <= names
-    sizes = {"STATE_SIZE": kernel.STATE, "P_SIZE": kernel.PARAMETERS, "ROAD_SIZE": kernel.ROAD,
-             "SURFACE_SIZE": kernel.SURFACE}
+    sizes = {
+        "STATE_SIZE": kernel.STATE,
+        "P_SIZE": kernel.PARAMETERS,
+        "ROAD_SIZE": kernel.ROAD,
+        "SURFACE_SIZE": kernel.SURFACE,
+    }
     assert {k: getattr(kernel, k) for k in sizes} == {k: v.size for k, v in sizes.items()}
     sk = slip_kernel
     sizes_read = (sk.CONFIG.size, sk.WHEEL_STATE.size, sk.SCALAR_STATE.size)
@@ -48,7 +54,7 @@ def test_every_slot_is_declared_once_and_in_range(module, name):
         size = layout.sizes[field]
         assert type(index) is int and index == layout.offsets[field]
         assert index >= 0 and index + size <= layout.size, f"{layout.prefix}{field} out of range"
-        covered[index:index + size] += 1
+        covered[index : index + size] += 1
     assert covered.tolist() == [1] * layout.size, "slots shared or skipped"
 
 
@@ -101,8 +107,9 @@ def test_the_plant_packs_every_parameter(config, half_car):
     model = VehicleModel(config, road, "half_car" if half_car else "quasi_static")
     assert model.parameters.shape == (kernel.P_SIZE,) and np.isfinite(model.parameters).all()
     assert model.parameters[kernel.P_HALF_CAR] == float(half_car)
-    assert model.parameters[kernel.P_WHEEL_Y:kernel.P_WHEEL_Y + 4].tolist() == [
-        yi for _, yi in config.vehicle.wheel_positions()]
+    assert model.parameters[kernel.P_WHEEL_Y : kernel.P_WHEEL_Y + 4].tolist() == [
+        yi for _, yi in config.vehicle.wheel_positions()
+    ]
     assert road.as_array().shape == (kernel.ROAD_SIZE,)
     assert road.as_array()[kernel.R_RIGHT + kernel.S_C1] == road.right.c1
 
@@ -125,11 +132,15 @@ def test_every_global_a_kernel_reads_is_defined(module):
     """A constant renamed in a declaration but not where a kernel reads it fails here,
     not only when numba compiles (or, interpreted, when that line first runs)."""
     import builtins
+
     for name, value in vars(module).items():
         function = getattr(value, "py_func", value)
         if callable(function) and getattr(function, "__module__", None) == module.__name__:
-            missing = {g for g in _globals_read(function)
-                       if g not in vars(module) and not hasattr(builtins, g)}
+            missing = {
+                g
+                for g in _globals_read(function)
+                if g not in vars(module) and not hasattr(builtins, g)
+            }
             assert not missing, f"{name} reads undefined {missing}"
 
 
@@ -141,7 +152,10 @@ def test_numba_compiles_the_generated_constants_in():
     out = np.zeros((slip_kernel.W_ROWS, 1))
     slip_kernel.scheduled_gains(c, 10.0, 0.0, out, 0)
     assert [out[slip_kernel.W_KP, 0], out[slip_kernel.W_KI, 0], out[slip_kernel.W_KD, 0]] == [
-        slip_kernel.C_KP + 0.5, slip_kernel.C_KI + 0.5, slip_kernel.C_KD + 0.5]
+        slip_kernel.C_KP + 0.5,
+        slip_kernel.C_KI + 0.5,
+        slip_kernel.C_KD + 0.5,
+    ]
     road = np.arange(kernel.ROAD_SIZE) + 0.5
     assert kernel.height_at(road, math.inf) == kernel.R_BUMP_HEIGHT + 0.5
     assert kernel.surface_offset(road, 1, -math.inf) == kernel.R_RIGHT

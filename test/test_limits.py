@@ -1,4 +1,5 @@
 """Physical limits and the controllers against them (docs/model.md section 8)."""
+
 import numpy as np
 import pytest
 from scipy.integrate import quad
@@ -23,7 +24,9 @@ def metrics(config, scenario, mode):
     key = (scenario, mode)
     if key not in _RUNS:
         result = run_inprocess(config, scenario, mode)
-        _RUNS[key] = compute_metrics(config, scenario, mode, "inprocess", result.series, result.wall_time_s)
+        _RUNS[key] = compute_metrics(
+            config, scenario, mode, "inprocess", result.series, result.wall_time_s
+        )
     return _RUNS[key]
 
 
@@ -37,8 +40,9 @@ def test_ideal_stop_against_scipy_quadrature(config):
     sf = Surface.from_params(config.surfaces["asphalt_dry"])
 
     def mu_max(v):
-        return -minimize_scalar(lambda s: -sf.mu(s, v), bounds=(0, 1), method="bounded",
-                                options={"xatol": 1e-10}).fun
+        return -minimize_scalar(
+            lambda s: -sf.mu(s, v), bounds=(0, 1), method="bounded", options={"xatol": 1e-10}
+        ).fun
 
     distance, _ = quad(lambda v: v / (9.81 * mu_max(v)), 0.0, 25.0, epsabs=1e-10)
     time_s, _ = quad(lambda v: 1.0 / (9.81 * mu_max(v)), 0.0, 25.0, epsabs=1e-10)
@@ -68,27 +72,41 @@ def test_oracle_against_scipy(config, scenario):
 
     from abgs_ros.sim.oracle import oracle_stop
     from abgs_ros.sim.scenario import Driver
+
     sc = config.scenario(scenario)
     sf = Surface.from_params(config.surfaces[sc.surface_left])
     a, v = config.actuator, config.vehicle
     driver = Driver.for_scenario(config, sc)
 
     def mu_max(speed):
-        return -minimize_scalar(lambda s: -sf.mu(s, speed), bounds=(0, 1), method="bounded",
-                                options={"xatol": 1e-10}).fun
+        return -minimize_scalar(
+            lambda s: -sf.mu(s, speed), bounds=(0, 1), method="bounded", options={"xatol": 1e-10}
+        ).fun
 
     def rhs(t, y):
         speed, torque, _ = y
         request = min(driver.brake_request(t), a.max_torque_nm)
-        rate = min(max((request - torque) / a.time_constant_s, -a.rate_limit_nmps), a.rate_limit_nmps)
-        decel = min(v.gravity_mps2 * mu_max(max(speed, 0.0)), 4.0 * torque / (v.wheel_radius_m * v.mass_kg))
+        rate = min(
+            max((request - torque) / a.time_constant_s, -a.rate_limit_nmps), a.rate_limit_nmps
+        )
+        decel = min(
+            v.gravity_mps2 * mu_max(max(speed, 0.0)), 4.0 * torque / (v.wheel_radius_m * v.mass_kg)
+        )
         return [-decel, rate, speed]
 
     stop = lambda t, y: y[0]  # noqa: E731
     stop.terminal, stop.direction = True, -1
     t0 = sc.brake_onset_s
-    sol = solve_ivp(rhs, (t0, t0 + 30.0), [sc.initial_speed_mps, 0.0, 0.0], method="LSODA",
-                    events=stop, rtol=1e-9, atol=1e-9, max_step=1e-3)
+    sol = solve_ivp(
+        rhs,
+        (t0, t0 + 30.0),
+        [sc.initial_speed_mps, 0.0, 0.0],
+        method="LSODA",
+        events=stop,
+        rtol=1e-9,
+        atol=1e-9,
+        max_step=1e-3,
+    )
     reference_distance, reference_time = sol.y_events[0][0][2], sol.t_events[0][0] - t0
     limit = oracle_stop(config, sc)
     assert limit.distance_m == pytest.approx(reference_distance, rel=1e-5)
@@ -100,7 +118,11 @@ def test_oracle_against_scipy(config, scenario):
 def test_oracle_between_ideal_and_every_mode(config, scenario):
     for mode in ("none", "abs", "steer", "integrated"):
         m = metrics(config, scenario, mode)
-        assert m["ideal_stopping_distance_m"] <= m["oracle_stopping_distance_m"] <= m["stopping_distance_m"], mode
+        assert (
+            m["ideal_stopping_distance_m"]
+            <= m["oracle_stopping_distance_m"]
+            <= m["stopping_distance_m"]
+        ), mode
 
 
 def test_no_controller_locks_the_wheels(config):

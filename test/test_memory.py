@@ -10,6 +10,7 @@ into objects first (what the reader did before) grew about 10 MB/s.  The peak is
 process's VmHWM (ru_maxrss where there is no /proc): on Linux ru_maxrss survives
 execve, and a child of the pytest process would inherit its peak.
 """
+
 from __future__ import annotations
 
 import json
@@ -60,8 +61,12 @@ _MEASURE = textwrap.dedent("""
 
 
 def _config(duration: float):
-    return load_config(overrides={"scenarios.straight_dry.duration_s": duration,
-                                  "scenarios.straight_dry.brake_request_nm": 0.0})
+    return load_config(
+        overrides={
+            "scenarios.straight_dry.duration_s": duration,
+            "scenarios.straight_dry.brake_request_nm": 0.0,
+        }
+    )
 
 
 @pytest.fixture(scope="module")
@@ -71,17 +76,25 @@ def bags(tmp_path_factory):
         config = _config(duration)
         result = run_inprocess(config, "straight_dry", "integrated")
         directory = tmp_path_factory.mktemp("memory") / f"run{duration:.0f}"
-        write_run_bag(result.series, directory, config.sim.control_period_s, "straight_dry",
-                      "integrated")
+        write_run_bag(
+            result.series, directory, config.sim.control_period_s, "straight_dry", "integrated"
+        )
         out[duration] = (directory, len(result.series))
     return out
 
 
 def _measure(bag: Path, duration: float) -> dict:
-    env = dict(os.environ,
-               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    proc = subprocess.run([sys.executable, "-c", _MEASURE, str(bag), str(duration)], env=env,
-                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    env = dict(
+        os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", _MEASURE, str(bag), str(duration)],
+        env=env,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
@@ -93,7 +106,9 @@ def test_reading_a_long_bag_grows_with_the_series_not_the_messages(bags):
         assert got["steps"] == round(duration * 1000) + 1  # the whole bag was read
     per_second = (long_["increment_kb"] - short["increment_kb"]) * 1024 / 80.0
     bound = FACTOR * SERIES_BYTES_PER_S
-    assert per_second < bound, (f"{per_second / 1e6:.2f} MB per simulated second (bound "
-                                f"{bound / 1e6:.2f}): {short}, {long_}")
+    assert per_second < bound, (
+        f"{per_second / 1e6:.2f} MB per simulated second (bound "
+        f"{bound / 1e6:.2f}): {short}, {long_}"
+    )
     # and absolutely: a 100 s run's metrics phase stays far below the 2 GB a 200 s run took
     assert long_["increment_kb"] * 1024 < 100 * FACTOR * SERIES_BYTES_PER_S

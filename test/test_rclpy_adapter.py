@@ -1,5 +1,6 @@
 """The rclpy internals behind ros/transport/rclpy_adapter.py: a real wait set and take
 between two nodes of one context, and the rclpy version they were checked against."""
+
 import importlib.metadata
 import time
 
@@ -13,7 +14,8 @@ def test_rclpy_is_a_tested_version():
     major_minor = ".".join(version.split(".")[:2])
     assert major_minor in TESTED_RCLPY_VERSIONS, (
         f"rclpy moved to {version}: re-check the internals in "
-        "abgs_ros/ros/transport/rclpy_adapter.py, then add it to TESTED_RCLPY_VERSIONS")
+        "abgs_ros/ros/transport/rclpy_adapter.py, then add it to TESTED_RCLPY_VERSIONS"
+    )
 
 
 @pytest.mark.usefixtures("ros_domain")

@@ -1,4 +1,5 @@
 """Replay: every recorded message back on the wire, in order, byte-identical, with /clock."""
+
 import os
 import re
 import subprocess
@@ -12,7 +13,9 @@ from abgs_ros.io.bag import BagReader
 from abgs_ros.model.params import load_config
 from abgs_ros.ros.tools.launcher import run_graph
 
-DOMAIN = 200 + os.getpid() % 15  # 200..214, the listener +15: 215..229 (conftest: 1..100, graph: 100..199)
+DOMAIN = (
+    200 + os.getpid() % 15
+)  # 200..214, the listener +15: 215..229 (conftest: 1..100, graph: 100..199)
 
 
 @pytest.fixture(scope="module")
@@ -24,8 +27,14 @@ def bag(tmp_path_factory):
 
 def replay_process(args, domain):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    return subprocess.Popen([sys.executable, "-m", "abgs_ros.ros.tools.replay_node", *args], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "abgs_ros.ros.tools.replay_node", *args],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
 
 
 class Listener:
@@ -35,9 +44,8 @@ class Listener:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
-        from abgs_ros.ros.transport.contract import message_class
         from abgs_ros.ros.tools.replay_node import qos_from_profile
-
+        from abgs_ros.ros.transport.contract import message_class
         from abgs_ros.ros.transport.env import ensure_localhost_discovery
 
         ensure_localhost_discovery()  # the same discovery range as the replay process
@@ -51,8 +59,13 @@ class Listener:
         for name, info in topics.items():
             qos = qos_from_profile(info.offered_qos_profiles)
             qos.history = HistoryPolicy.KEEP_ALL  # a subscriber that wants every message
-            self.node.create_subscription(message_class(info.type_name), name,
-                                          lambda data, n=name: self._got(n, data), qos, raw=True)
+            self.node.create_subscription(
+                message_class(info.type_name),
+                name,
+                lambda data, n=name: self._got(n, data),
+                qos,
+                raw=True,
+            )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.running = True
@@ -107,8 +120,8 @@ def test_rate_zero_delivers_everything_in_order(bag):
     assert counts == {t: n for t, n in reader.message_counts().items() if n}
     for topic in reader.topics():
         assert [d for t, d in got if t == topic] == [d for t, d in expected if t == topic], topic
-    from rosgraph_msgs.msg import Clock
     from rclpy.serialization import deserialize_message
+    from rosgraph_msgs.msg import Clock
 
     clock = [deserialize_message(d, Clock).clock for t, d in got if t == "/clock"]
     ns = [c.sec * 10**9 + c.nanosec for c in clock]

@@ -1,4 +1,5 @@
 """abgs report and the compare charts: valid, readable PNGs; report.md numbers are metrics.json's."""
+
 import json
 import struct
 import subprocess
@@ -56,7 +57,11 @@ def _leaves(value, prefix=""):
     if isinstance(value, dict) and value:
         for k, v in value.items():
             yield from _leaves(v, f"{prefix}.{k}" if prefix else k)
-    elif isinstance(value, list) and value and all(v is None or isinstance(v, (int, float)) for v in value):
+    elif (
+        isinstance(value, list)
+        and value
+        and all(v is None or isinstance(v, (int, float)) for v in value)
+    ):
         for i, v in enumerate(value):
             yield f"{prefix}[{i}]", v
     else:
@@ -99,16 +104,24 @@ def test_report_numbers_are_the_metrics(run_dir, reported):
 
 def test_compare_charts(run_dir, tmp_path):
     m = json.loads((run_dir / "metrics.json").read_text())
-    slower = dict(m, mode="abs", stopping_distance_m=m["stopping_distance_m"] * 1.1,
-                  braking_efficiency=m["braking_efficiency"] / 1.1, path_deviation_m=0.3)
+    slower = dict(
+        m,
+        mode="abs",
+        stopping_distance_m=m["stopping_distance_m"] * 1.1,
+        braking_efficiency=m["braking_efficiency"] / 1.1,
+        path_deviation_m=0.3,
+    )
     stuck = dict(m, mode="none", stopping_distance_m=None, braking_efficiency=None)
     other = dict(m, scenario="straight_wet", path_deviation_m=0.01)
     bump = {"scenario": "bump", "mode": "integrated", "stopping_distance_m": None}
     paths = report.compare_charts([m, slower, stuck, other, bump], tmp_path)
     assert len(paths) >= 3
     names = {p.name for p in paths}
-    assert {"compare_stopping_distance.png", "compare_braking_efficiency.png",
-            "compare_path_deviation.png"} <= names
+    assert {
+        "compare_stopping_distance.png",
+        "compare_braking_efficiency.png",
+        "compare_path_deviation.png",
+    } <= names
     for p in paths:
         check_png(p)
 
@@ -163,8 +176,14 @@ def test_fake_bag_fails_in_one_line(tmp_path, run_dir, capsys):
 
 
 def test_cli_report_bad_dir_subprocess(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "abgs_ros.cli", "report", str(tmp_path / "missing")],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "abgs_ros.cli", "report", str(tmp_path / "missing")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("abgs: error:") and "Traceback" not in proc.stderr
+    assert (
+        len(lines) == 1 and lines[0].startswith("abgs: error:") and "Traceback" not in proc.stderr
+    )

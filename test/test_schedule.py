@@ -1,4 +1,5 @@
 """The lockstep schedule is the one both engines run: check its promises as data."""
+
 from abgs_ros.model.params import load_config
 from abgs_ros.ros.transport import contract as c
 from abgs_ros.ros.transport.messages import CODECS, controller_messages
@@ -40,8 +41,9 @@ def test_the_plant_publishes_the_sense_stage_in_its_order():
 def test_lagged_inputs_read_the_step_before():
     values = sched.StepValues()
     seen = []
-    stage = sched.Stage("probe", (sched.Input("x"), sched.Input("y", lag=1, before_start=-1)),
-                        ("z",))
+    stage = sched.Stage(
+        "probe", (sched.Input("x"), sched.Input("y", lag=1, before_start=-1)), ("z",)
+    )
     probe = sched.Stepper(stage, lambda got: seen.append(dict(got)) or {"z": 0})
     for k in range(3):
         values.begin({"x": k, "y": 10 * k})

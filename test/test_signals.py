@@ -5,6 +5,7 @@ Each command is started in a session of its own and signalled alone (as ``kill P
 does); a terminal's Ctrl-C is the double-SIGINT case.  The processes it started are
 listed from /proc before the signal and must all be gone after it.
 """
+
 import os
 import signal
 import time
@@ -27,7 +28,7 @@ def descendants(pid: int) -> set[int]:
                 stat = Path(f"/proc/{entry}/stat").read_text()
             except OSError:
                 continue
-            fields = stat[stat.rindex(")") + 2:].split()
+            fields = stat[stat.rindex(")") + 2 :].split()
             if fields[0] != "Z":
                 parents[int(entry)] = int(fields[1])
     found, frontier = set(), {pid}
@@ -83,11 +84,14 @@ GRAPH_CASES = [
 @pytest.mark.parametrize("name, signals, status", GRAPH_CASES, ids=[c[0] for c in GRAPH_CASES])
 def test_graph_run_stops_cleanly(spawn, ros_domain, tmp_path, name, signals, status):
     out = tmp_path / "run"
-    proc = spawn(python_cmd(*ABGS, "run", "--engine", "graph", "--scenario", "split_mu",
-                            "--out", out), env=ros_domain)
+    proc = spawn(
+        python_cmd(*ABGS, "run", "--engine", "graph", "--scenario", "split_mu", "--out", out),
+        env=ros_domain,
+    )
     # braking has begun once the bag holds a few seconds of steps
-    wait_for(lambda: any(f.stat().st_size > 200_000 for f in out.glob("*.mcap")), 90,
-             "the bag to grow")
+    wait_for(
+        lambda: any(f.stat().st_size > 200_000 for f in out.glob("*.mcap")), 90, "the bag to grow"
+    )
     assert len(descendants(proc.pid)) >= 4
     lines = stop_and_check(proc, signals, status)
     assert len(lines) == 1 and lines[0].startswith(f"abgs: interrupted by {signals[0].name}")
@@ -106,9 +110,22 @@ def test_graph_run_stops_cleanly(spawn, ros_domain, tmp_path, name, signals, sta
 def test_inprocess_run_stops_and_writes_nothing(spawn, tmp_path, sig, status):
     out = tmp_path / "run"
     # 300 s without braking: tens of seconds of wall time, so the signal comes mid-run
-    proc = spawn(python_cmd(*ABGS, "run", "--scenario", "split_mu", "--set",
-                            "scenarios.split_mu.duration_s=300", "--set", "sim.max_duration_s=300",
-                            "--set", "scenarios.split_mu.brake_request_nm=0", "--out", out))
+    proc = spawn(
+        python_cmd(
+            *ABGS,
+            "run",
+            "--scenario",
+            "split_mu",
+            "--set",
+            "scenarios.split_mu.duration_s=300",
+            "--set",
+            "sim.max_duration_s=300",
+            "--set",
+            "scenarios.split_mu.brake_request_nm=0",
+            "--out",
+            out,
+        )
+    )
     time.sleep(4.0)
     assert proc.poll() is None, proc.err()
     lines = stop_and_check(proc, [sig], status)
@@ -118,10 +135,13 @@ def test_inprocess_run_stops_and_writes_nothing(spawn, tmp_path, sig, status):
 
 def test_killed_abgs_takes_its_nodes_along(spawn, ros_domain, tmp_path):
     out = tmp_path / "run"
-    proc = spawn(python_cmd(*ABGS, "run", "--engine", "graph", "--scenario", "split_mu",
-                            "--out", out), env=ros_domain)
-    wait_for(lambda: any(f.stat().st_size > 100_000 for f in out.glob("*.mcap")), 90,
-             "the bag to grow")
+    proc = spawn(
+        python_cmd(*ABGS, "run", "--engine", "graph", "--scenario", "split_mu", "--out", out),
+        env=ros_domain,
+    )
+    wait_for(
+        lambda: any(f.stat().st_size > 100_000 for f in out.glob("*.mcap")), 90, "the bag to grow"
+    )
     children = descendants(proc.pid)
     assert len(children) >= 4
     os.kill(proc.pid, signal.SIGKILL)

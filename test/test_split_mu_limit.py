@@ -18,6 +18,7 @@ with every force from ``VehicleModel.derivative``.  d = integral v / a(v) dv wit
 braking from the first instant (no request ramp, no transient to build the sideslip):
 a lower bound on any controller's stop that keeps the heading.
 """
+
 import math
 
 import numpy as np
@@ -25,7 +26,7 @@ import pytest
 from scipy.optimize import minimize
 
 from abgs_ros.model.params import load_config
-from abgs_ros.model.vehicle import AX_F, AY_F, OMEGA, R, STATE_SIZE, VX, VY, X, Road, VehicleModel
+from abgs_ros.model.vehicle import AX_F, AY_F, OMEGA, STATE_SIZE, VX, VY, R, Road, VehicleModel, X
 from abgs_ros.sim.engine import run_inprocess
 from abgs_ros.sim.metrics import compute_metrics
 
@@ -72,10 +73,20 @@ def best_deceleration(model, config, speed, z0):
         return [(t_max + fxw * model.rw) / 1e3 for fxw, _ in forces[:4]]
 
     steer = config.steering.max_correction_rad
-    bounds = [(0.0, 1.0)] * 4 + [(-steer, steer), (-MAX_SIDESLIP_RAD, MAX_SIDESLIP_RAD), (-15.0, 5.0), (-5.0, 5.0)]
-    result = minimize(lambda z: -decel(z), z0, method="SLSQP", bounds=bounds,
-                      constraints=[{"type": "eq", "fun": equalities}, {"type": "ineq", "fun": inequalities}],
-                      options={"maxiter": 500, "ftol": 1e-12})
+    bounds = [(0.0, 1.0)] * 4 + [
+        (-steer, steer),
+        (-MAX_SIDESLIP_RAD, MAX_SIDESLIP_RAD),
+        (-15.0, 5.0),
+        (-5.0, 5.0),
+    ]
+    result = minimize(
+        lambda z: -decel(z),
+        z0,
+        method="SLSQP",
+        bounds=bounds,
+        constraints=[{"type": "eq", "fun": equalities}, {"type": "ineq", "fun": inequalities}],
+        options={"maxiter": 500, "ftol": 1e-12},
+    )
     assert result.success, result.message
     assert max(abs(e) for e in equalities(result.x)) < 1e-6 and min(inequalities(result.x)) > -1e-6
     return decel(result.x), result.x
@@ -107,6 +118,7 @@ def test_holding_the_yaw_moment_costs_braking(limit):
     of the oracle" is beyond this car (the bound alone is about 12 % over it)."""
     config = load_config()
     from abgs_ros.sim.oracle import oracle_stop
+
     oracle = oracle_stop(config, config.scenario("split_mu")).distance_m
     assert limit["distance_m"] > 1.10 * oracle
     # and the deceleration grows as the car slows (the Burckhardt peak rises at low speed)
@@ -118,12 +130,16 @@ def test_integrated_is_near_the_yaw_balanced_limit(limit):
     """Ours cannot beat a lower bound, and stays within 10 % of it while keeping the line."""
     config = load_config()
     result = run_inprocess(config, "split_mu", "integrated")
-    m = compute_metrics(config, "split_mu", "integrated", "inprocess", result.series, result.wall_time_s)
+    m = compute_metrics(
+        config, "split_mu", "integrated", "inprocess", result.series, result.wall_time_s
+    )
     assert m["heading_change_deg"] <= 2.0 and m["path_deviation_m"] <= 0.3
     assert limit["distance_m"] < m["stopping_distance_m"] < 1.10 * limit["distance_m"]
 
 
 if __name__ == "__main__":  # python test/test_split_mu_limit.py: the figures
     found = yaw_balanced_stop(load_config())
-    print(f"yaw-balanced split-mu stop >= {found['distance_m']:.2f} m; deceleration "
-          + ", ".join(f"{a:.3f} m/s^2 at {v:g} m/s" for v, a in found["decel_mps2"].items()))
+    print(
+        f"yaw-balanced split-mu stop >= {found['distance_m']:.2f} m; deceleration "
+        + ", ".join(f"{a:.3f} m/s^2 at {v:g} m/s" for v, a in found["decel_mps2"].items())
+    )

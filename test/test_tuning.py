@@ -1,6 +1,7 @@
 """abgs tune: the ultimate gain and period of the wheel-slip loop, by simulation on the
 roller bench (Ziegler-Nichols, relay), against python-control's stability margins of
 the linearised, sampled loop; Table 3; the parameter file; the command line."""
+
 import math
 import warnings
 
@@ -31,8 +32,13 @@ def reference_ultimate(config, point):
     return gm, 2.0 * math.pi / wcg
 
 
-POINTS = [("asphalt_dry", 25.0, 0.0), ("asphalt_dry", 25.0, 0.08), ("asphalt_wet", 15.0, 0.05),
-          ("ice", 5.0, 0.0), ("snow", 20.0, 0.03)]
+POINTS = [
+    ("asphalt_dry", 25.0, 0.0),
+    ("asphalt_dry", 25.0, 0.08),
+    ("asphalt_wet", 15.0, 0.05),
+    ("ice", 5.0, 0.0),
+    ("snow", 20.0, 0.03),
+]
 
 
 @pytest.mark.parametrize("surface, speed, slip", POINTS)
@@ -106,8 +112,15 @@ def test_tune_writes_a_file_the_controller_loads(tmp_path, capsys):
     assert tuned.slip.gain_reference_speed_mps == tuned.slip.tune_speed_mps
 
 
-@pytest.mark.parametrize("argv, key", [(["--surface", "tarmac"], "surface"), (["--method", "bode"], "method"),
-                                       (["--speed", "-3"], "speed"), (["--wheel", "7"], "wheel")])
+@pytest.mark.parametrize(
+    "argv, key",
+    [
+        (["--surface", "tarmac"], "surface"),
+        (["--method", "bode"], "method"),
+        (["--speed", "-3"], "speed"),
+        (["--wheel", "7"], "wheel"),
+    ],
+)
 def test_tune_bad_input(tmp_path, capsys, argv, key):
     assert tuning.main(argv + ["--out", str(tmp_path / "x.yaml")]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -2,6 +2,7 @@
 
 The combined-slip tests drive the plant's own force computation
 (``VehicleModel.derivative`` with ``out_forces``), the code that runs in a simulation."""
+
 import math
 
 import numpy as np
@@ -86,8 +87,15 @@ def test_force_never_exceeds_peak_friction(config):
         sf = surface(config, name)
         mu_peak = sf.peak(0.0)[1]
         for _ in range(500):
-            forces, loads = tyre_forces(config, sf, rng.uniform(-1, 40), rng.uniform(-10, 10),
-                                        rng.uniform(0, 150, size=4), rng.uniform(-9, 9), rng.uniform(-9, 9))
+            forces, loads = tyre_forces(
+                config,
+                sf,
+                rng.uniform(-1, 40),
+                rng.uniform(-10, 10),
+                rng.uniform(0, 150, size=4),
+                rng.uniform(-9, 9),
+                rng.uniform(-9, 9),
+            )
             for (fx, fy), fz in zip(forces, loads):
                 assert math.hypot(fx, fy) <= mu_peak * fz * (1 + 1e-12) + 1e-9
 

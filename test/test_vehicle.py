@@ -5,7 +5,7 @@ import pytest
 
 from abgs_ros.model.bicycle import lateral_matrices, steady_yaw_rate, understeer_gradient
 from abgs_ros.model.params import load_config
-from abgs_ros.model.vehicle import AX_F, OMEGA, R, VX, VY, Road, VehicleModel
+from abgs_ros.model.vehicle import AX_F, OMEGA, VX, VY, R, Road, VehicleModel
 from abgs_ros.sim.plant import PlantSession
 
 
@@ -40,8 +40,15 @@ def test_linearised_lateral_dynamics_match_eq14_eq16():
         jac[:, col] = (lateral(yp, 0.0) - lateral(ym, 0.0)) / (2 * eps)
     b = (lateral(y0, eps) - lateral(y0, -eps)) / (2 * eps)
     t = config.tyre
-    a_ref, b_ref = lateral_matrices(v.mass_kg, v.yaw_inertia_kgm2, v.cg_to_front_axle_m, v.cg_to_rear_axle_m,
-                                    t.cornering_stiffness_front_npr, t.cornering_stiffness_rear_npr, speed)
+    a_ref, b_ref = lateral_matrices(
+        v.mass_kg,
+        v.yaw_inertia_kgm2,
+        v.cg_to_front_axle_m,
+        v.cg_to_rear_axle_m,
+        t.cornering_stiffness_front_npr,
+        t.cornering_stiffness_rear_npr,
+        speed,
+    )
     assert jac == pytest.approx(np.array(a_ref), rel=1e-4)
     assert b == pytest.approx(np.array(b_ref).ravel(), rel=1e-4)
 
@@ -55,7 +62,9 @@ def test_steady_state_yaw_gain():
     y = m.initial_state(speed)
     for _ in range(4000):  # 4 s: many lateral time constants
         y = m.advance(y, [0.0] * 4, delta, 0.001)
-    k_us = understeer_gradient(v.mass_kg, v.cg_to_front_axle_m, v.cg_to_rear_axle_m, 65000.0, 40000.0)
+    k_us = understeer_gradient(
+        v.mass_kg, v.cg_to_front_axle_m, v.cg_to_rear_axle_m, 65000.0, 40000.0
+    )
     assert k_us < 0  # this configuration oversteers: the formula's sign matters
     expected = steady_yaw_rate(y[VX], delta, v.wheelbase_m, k_us)
     assert y[R] == pytest.approx(expected, rel=5e-3)
@@ -67,7 +76,9 @@ def test_static_loads_sum_and_braking_transfer():
     y = m.initial_state(20.0)
     loads = m.normal_loads(y)
     assert sum(loads) == pytest.approx(v.mass_kg * v.gravity_mps2)
-    assert loads[0] + loads[1] == pytest.approx(v.mass_kg * v.gravity_mps2 * v.cg_to_rear_axle_m / v.wheelbase_m)
+    assert loads[0] + loads[1] == pytest.approx(
+        v.mass_kg * v.gravity_mps2 * v.cg_to_rear_axle_m / v.wheelbase_m
+    )
     y[AX_F] = -7.0
     braking = m.normal_loads(y)
     shift = v.mass_kg * 7.0 * v.cg_height_m / v.wheelbase_m
@@ -80,14 +91,17 @@ def test_wheel_never_spins_backwards():
     y = m.initial_state(25.0)
     for k in range(3000):
         y = m.advance(y, [1500.0] * 4, 0.0, 0.001)
-        assert min(y[OMEGA:OMEGA + 4]) >= 0.0
-    assert max(y[OMEGA:OMEGA + 4]) == 0.0  # locked by the brake
+        assert min(y[OMEGA : OMEGA + 4]) >= 0.0
+    assert max(y[OMEGA : OMEGA + 4]) == 0.0  # locked by the brake
 
 
 def kinetic_energy(config, y):
     v = config.vehicle
-    return (0.5 * v.mass_kg * (y[VX] ** 2 + y[VY] ** 2) + 0.5 * v.yaw_inertia_kgm2 * y[R] ** 2
-            + 0.5 * v.wheel_inertia_kgm2 * sum(w * w for w in y[OMEGA:OMEGA + 4]))
+    return (
+        0.5 * v.mass_kg * (y[VX] ** 2 + y[VY] ** 2)
+        + 0.5 * v.yaw_inertia_kgm2 * y[R] ** 2
+        + 0.5 * v.wheel_inertia_kgm2 * sum(w * w for w in y[OMEGA : OMEGA + 4])
+    )
 
 
 def test_energy_conserved_when_rolling_freely():

@@ -27,6 +27,7 @@ brake request and its own torque commands, with the parameters of the car
    feed-forward use.  A sample the current fit
    predicts badly (a surface change) restarts the fit.
 """
+
 from __future__ import annotations
 
 import math
@@ -43,16 +44,18 @@ from ..model.tyre import curve_mu, curve_peak
 class ActuatorModel:
     """The brake actuator's model, run on the commands the controller sends."""
 
-    def __init__(self, time_constant_s: float, rate_limit_nmps: float, max_torque_nm: float,
-                 period_s: float):
+    def __init__(
+        self, time_constant_s: float, rate_limit_nmps: float, max_torque_nm: float, period_s: float
+    ):
         self.tau, self.rate, self.t_max = time_constant_s, rate_limit_nmps, max_torque_nm
         self.h = period_s
         self.torque = 0.0
 
     def step(self, command_nm: float) -> float:
         """Advance one period holding ``command_nm``; return the mean torque over it."""
-        self.torque, mean = actuator_step(self.torque, command_nm, self.tau, self.rate, self.t_max,
-                                          self.h)
+        self.torque, mean = actuator_step(
+            self.torque, command_nm, self.tau, self.rate, self.t_max, self.h
+        )
         return mean
 
 
@@ -83,8 +86,9 @@ class CurveFits:
         its own (the slip controller keeps them beside the given surface's)."""
         p = config.slip
         n = p.estimator_grid_points
-        self.grid = np.exp(np.linspace(math.log(p.estimator_c2_min), math.log(p.estimator_c2_max),
-                                       n))
+        self.grid = np.exp(
+            np.linspace(math.log(p.estimator_c2_min), math.log(p.estimator_c2_max), n)
+        )
         self.log_step = (math.log(p.estimator_c2_max) - math.log(p.estimator_c2_min)) / (n - 1)
         self.c4 = p.estimator_speed_decay_spm
         self.decay = math.exp(-config.sim.control_period_s / p.estimator_memory_s)
@@ -102,8 +106,10 @@ class CurveFits:
     @property
     def curves(self) -> list[Curve | None]:
         """Each wheel's fitted curve, None until it has enough samples (or after a restart)."""
-        return [Curve(*row) if ok else None
-                for row, ok in zip(self.fitted.tolist(), self.has_fit, strict=True)]
+        return [
+            Curve(*row) if ok else None
+            for row, ok in zip(self.fitted.tolist(), self.has_fit, strict=True)
+        ]
 
     def add(self, slips, lateral_slips, speeds, mus, usable) -> None:
         """One sample per wheel: longitudinal slip s_x, lateral slip s_y, wheel speed and the
@@ -112,20 +118,66 @@ class CurveFits:
         A sample that the wheel's current fit predicts worse than ``estimator_reset_error``
         restarts that wheel's fit (the road changed under it)."""
         sample = np.array((slips, lateral_slips, speeds, mus, usable), dtype=np.float64)
-        _add_samples(self.s11, self.s12, self.s1y, self.s22, self.s2y, self.syy, self.weight,
-                     self.grid, self.fitted, self.has_fit, self.resets, sample,
-                     self.c4, self.decay, self.min_slip, self.reset_error, self.min_weight)
+        _add_samples(
+            self.s11,
+            self.s12,
+            self.s1y,
+            self.s22,
+            self.s2y,
+            self.syy,
+            self.weight,
+            self.grid,
+            self.fitted,
+            self.has_fit,
+            self.resets,
+            sample,
+            self.c4,
+            self.decay,
+            self.min_slip,
+            self.reset_error,
+            self.min_weight,
+        )
 
     def solve(self) -> list[Curve | None]:
         """Refit every wheel; a wheel's curve is None until enough samples have been seen."""
-        _solve_fits(self.s11, self.s12, self.s1y, self.s22, self.s2y, self.syy, self.weight,
-                    self.grid, self.log_step, self.c4, self.min_weight, self.fitted, self.has_fit)
+        _solve_fits(
+            self.s11,
+            self.s12,
+            self.s1y,
+            self.s22,
+            self.s2y,
+            self.syy,
+            self.weight,
+            self.grid,
+            self.log_step,
+            self.c4,
+            self.min_weight,
+            self.fitted,
+            self.has_fit,
+        )
         return self.curves
 
 
 @njit(cache=True)
-def _add_samples(s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, resets, sample,
-                 c4, decay, min_slip, reset_error, min_weight):
+def _add_samples(
+    s11,
+    s12,
+    s1y,
+    s22,
+    s2y,
+    syy,
+    weight,
+    grid,
+    fitted,
+    has_fit,
+    resets,
+    sample,
+    c4,
+    decay,
+    min_slip,
+    reset_error,
+    min_weight,
+):
     """S <- d S + x x^T per wheel, x = (1 - e^(-C2 s), -s) e^(-C4 s v) s_x / s on the C2 grid
     (zero for a wheel without a usable sample).  A wheel whose fit predicts the sample
     worse than ``reset_error`` starts again from nothing."""
@@ -141,8 +193,9 @@ def _add_samples(s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, re
             sc = min(s, 1.0)
             share = sx / s
             if has_fit[i] and weight[i] >= min_weight:
-                predicted = curve_mu(fitted[i, 0], fitted[i, 1], fitted[i, 2], fitted[i, 3], sc,
-                                     speed)
+                predicted = curve_mu(
+                    fitted[i, 0], fitted[i, 1], fitted[i, 2], fitted[i, 3], sc, speed
+                )
                 if abs(predicted * share - mu) > reset_error:
                     s11[i, :] = 0.0
                     s12[i, :] = 0.0
@@ -173,8 +226,9 @@ def _add_samples(s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, re
 
 
 @njit(cache=True)
-def _solve_fits(s11, s12, s1y, s22, s2y, syy, weight, grid, log_step, c4, min_weight, fitted,
-                has_fit):
+def _solve_fits(
+    s11, s12, s1y, s22, s2y, syy, weight, grid, log_step, c4, min_weight, fitted, has_fit
+):
     """Per wheel and C2 of the grid, the 2x2 normal equations in (C1, C3) with C3 >= 0;
     the C2 of least residual, refined by the vertex of a parabola through its neighbours'
     residuals.  Writes (C1, C2, C3, C4) and whether the wheel has a usable fit."""
@@ -198,8 +252,13 @@ def _solve_fits(s11, s12, s1y, s22, s2y, syy, weight, grid, log_step, c4, min_we
                 c1 = b1 / (a11 if a11 > 0.0 else 1.0)
                 c3 = 0.0
             c1g[g], c3g[g] = c1, c3
-            residual[g] = (syy[i] - 2.0 * (c1 * b1 + c3 * b2) + c1 * c1 * a11
-                           + 2.0 * c1 * c3 * a12 + c3 * c3 * a22)
+            residual[g] = (
+                syy[i]
+                - 2.0 * (c1 * b1 + c3 * b2)
+                + c1 * c1 * a11
+                + 2.0 * c1 * c3 * a12
+                + c3 * c3 * a22
+            )
             if residual[g] < residual[best]:
                 best = g
         k1, k3, c2 = c1g[best], c3g[best], grid[best]

@@ -1,4 +1,5 @@
 """The four controller modes of docs/model.md section 7.1."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass

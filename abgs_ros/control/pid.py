@@ -11,6 +11,7 @@ K_d = K_p T_d)::
 ``s`` is a gain-schedule factor (1 when unscheduled), ``f_k`` a feed-forward (0 when
 there is none); ``gains`` passes scheduled (K_p, K_i, K_d) for one sample.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -33,17 +34,30 @@ class PID:
         # compile (or load) the kernel now rather than in the first control period
         pid_update(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 0.01, 0.001, -1.0, 1.0)
 
-    def reset(self, output: float, error: float = 0.0, scale: float = 1.0, feedforward: float = 0.0,
-              gains: tuple[float, float, float] | None = None) -> None:
+    def reset(
+        self,
+        output: float,
+        error: float = 0.0,
+        scale: float = 1.0,
+        feedforward: float = 0.0,
+        gains: tuple[float, float, float] | None = None,
+    ) -> None:
         """Start so that the next output equals ``output`` (bumpless transfer)."""
         kp = self.kp if gains is None else gains[0]
         self.derivative = 0.0
         self.last_error = error
         self.integral = output - feedforward - scale * kp * error
 
-    def update(self, error: float, lower: float, upper: float, scale: float = 1.0,
-               feedforward: float = 0.0, gains: tuple[float, float, float] | None = None,
-               integral_limits: tuple[float, float] | None = None) -> float:
+    def update(
+        self,
+        error: float,
+        lower: float,
+        upper: float,
+        scale: float = 1.0,
+        feedforward: float = 0.0,
+        gains: tuple[float, float, float] | None = None,
+        integral_limits: tuple[float, float] | None = None,
+    ) -> float:
         """One sample: returns the output clipped to [lower, upper].  The integral stays in
         ``integral_limits`` (default: [lower, upper] less the feed-forward)."""
         kp, ki, kd = (self.kp, self.ki, self.kd) if gains is None else gains
@@ -53,8 +67,22 @@ class PID:
         else:
             lo, hi = integral_limits
         output, self.integral, self.derivative = pid_update(
-            self.integral, self.derivative, previous, error, lower, upper, scale, feedforward,
-            kp, ki, kd, self.derivative_filter_s, self.period_s, lo, hi)
+            self.integral,
+            self.derivative,
+            previous,
+            error,
+            lower,
+            upper,
+            scale,
+            feedforward,
+            kp,
+            ki,
+            kd,
+            self.derivative_filter_s,
+            self.period_s,
+            lo,
+            hi,
+        )
         self.last_error = error
         return output
 
@@ -66,8 +94,23 @@ class PID:
 
 
 @njit(cache=True)
-def pid_update(integral, derivative, previous_error, error, lower, upper, scale, feedforward,
-               kp, ki, kd, filter_s, period_s, integral_low, integral_high):
+def pid_update(
+    integral,
+    derivative,
+    previous_error,
+    error,
+    lower,
+    upper,
+    scale,
+    feedforward,
+    kp,
+    ki,
+    kd,
+    filter_s,
+    period_s,
+    integral_low,
+    integral_high,
+):
     """One sample of the PID above: (output, integral, derivative) after it."""
     derivative = (filter_s * derivative + (error - previous_error)) / (filter_s + period_s)
     unclipped = feedforward + integral + scale * (kp * error + kd * derivative)

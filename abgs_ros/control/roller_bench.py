@@ -9,6 +9,7 @@ own method and substeps, and the controller is sampled with the lockstep period 
 zero-order hold, as in a run.  :mod:`.ultimate` runs the tuning experiments on it;
 :mod:`.tuning` holds the linearised loop and the command.
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -28,7 +29,7 @@ class BenchPoint:
     speed_mps: float
     slip: float
     normal_load_n: float
-    slope: float              # dmu/dlambda at (slip, speed)
+    slope: float  # dmu/dlambda at (slip, speed)
     equilibrium_torque_nm: float
 
 
@@ -38,15 +39,21 @@ def static_normal_load(config: Config, wheel: int) -> float:
     return v.mass_kg * v.gravity_mps2 * axle / v.wheelbase_m / 2.0
 
 
-def bench_point(config: Config, surface_name: str | None = None, speed_mps: float | None = None,
-                slip: float | None = None, wheel: int | None = None) -> BenchPoint:
+def bench_point(
+    config: Config,
+    surface_name: str | None = None,
+    speed_mps: float | None = None,
+    slip: float | None = None,
+    wheel: int | None = None,
+) -> BenchPoint:
     """The bench's operating point; every argument left out comes from ``slip.tune_*``.
     ``slip`` 0 (the default) means the surface's peak slip lambda*(v)."""
     p = config.slip
     name = p.tune_surface if surface_name is None else surface_name
     if name not in config.surfaces:
-        raise ConfigError("--surface", f"unknown surface {name!r}; allowed: "
-                                       f"{', '.join(sorted(config.surfaces))}")
+        raise ConfigError(
+            "--surface", f"unknown surface {name!r}; allowed: {', '.join(sorted(config.surfaces))}"
+        )
     surface = Surface.from_params(config.surfaces[name])
     v = p.tune_speed_mps if speed_mps is None else float(speed_mps)
     if not v > 0.0:
@@ -58,8 +65,9 @@ def bench_point(config: Config, surface_name: str | None = None, speed_mps: floa
     if lam == 0.0:
         lam = surface.peak(v)[0]
     if not 0.0 < lam < 1.0:
-        raise ConfigError("--slip", f"got {lam!r}; allowed: a slip in (0, 1), "
-                                    "or 0 for the surface's peak")
+        raise ConfigError(
+            "--slip", f"got {lam!r}; allowed: a slip in (0, 1), or 0 for the surface's peak"
+        )
     fz = static_normal_load(config, wheel)
     d = 1e-6
     slope = (surface.mu(lam + d, v) - surface.mu(lam - d, v)) / (2.0 * d)
@@ -121,8 +129,9 @@ class RollerBench:
             w = max(w, 0.0)
         self.y[OMEGA + self.wheel], self.y[TORQUE + self.wheel] = w, t
 
-    def run(self, law: Callable[[float], float], steps: int,
-            start_offset_nm: float = 0.0) -> list[float]:
+    def run(
+        self, law: Callable[[float], float], steps: int, start_offset_nm: float = 0.0
+    ) -> list[float]:
         """Slip error e_k = lambda_0 - lambda_k of ``steps`` samples under ``law(e) -> T_cmd``;
         the actuator starts ``start_offset_nm`` above the equilibrium torque (the disturbance)."""
         self.y[TORQUE + self.wheel] += start_offset_nm

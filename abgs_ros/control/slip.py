@@ -59,6 +59,7 @@ AB-GS coordination (mode ``integrated``, docs/model.md section 7.8):
 
 The per-period work is compiled (:mod:`.slip_kernel`, :mod:`abgs_ros.jit`).
 """
+
 from __future__ import annotations
 
 import math
@@ -73,12 +74,18 @@ from .estimator import Curve, CurveFits
 from .modes import Mode
 from .tuning import LinearLoop
 
-_TARGET_MODES = {"fixed": k.TARGET_FIXED, "surface_peak": k.TARGET_SURFACE_PEAK,
-                 "estimated_peak": k.TARGET_ESTIMATED_PEAK}
+_TARGET_MODES = {
+    "fixed": k.TARGET_FIXED,
+    "surface_peak": k.TARGET_SURFACE_PEAK,
+    "estimated_peak": k.TARGET_ESTIMATED_PEAK,
+}
 _WARM = False  # the kernels are compiled in this process
 
-_SCHEDULES = {"none": k.SCHEDULE_NONE, "speed": k.SCHEDULE_SPEED,
-              "speed_surface": k.SCHEDULE_SPEED_SURFACE}
+_SCHEDULES = {
+    "none": k.SCHEDULE_NONE,
+    "speed": k.SCHEDULE_SPEED,
+    "speed_surface": k.SCHEDULE_SPEED_SURFACE,
+}
 
 
 def controller_parameters(config: Config, mode: Mode, fits: CurveFits) -> dict:
@@ -92,36 +99,66 @@ def controller_parameters(config: Config, mode: Mode, fits: CurveFits) -> dict:
         k_ref, p_ref = loop.ultimate()
     positions = v.wheel_positions()
     return {
-        "RW": v.wheel_radius_m, "IW": v.wheel_inertia_kgm2, "MASS": v.mass_kg,
-        "IZZ": v.yaw_inertia_kgm2, "LR": v.cg_to_rear_axle_m, "L": v.wheelbase_m,
-        "HALF_TRACK": v.track_width_m / 2.0, "KY": config.tyre.lateral_force_factor,
-        "V_MIN": config.tyre.min_slip_speed_mps, "RATE_STEP": a.rate_limit_nmps * h, "H": h,
-        "TARGET_MODE": _TARGET_MODES[p.target_mode], "TARGET_SLIP": p.target_slip,
-        "PEAK_MARGIN": p.peak_margin, "KP": p.kp_nm, "KI": p.ki_nmps, "KD": p.kd_nms,
-        "DERIVATIVE_FILTER": p.derivative_filter_s, "SCHEDULE": _SCHEDULES[p.gain_schedule],
-        "REF_SPEED": p.gain_reference_speed_mps, "MAX_SCALE": p.gain_schedule_max_scale,
-        "FF_GAIN": p.feedforward_gain, "RATE_TRACKING": float(p.rate_limit_tracking),
-        "V_ON": p.activation_speed_mps, "LATERAL_REDUCTION": p.lateral_target_reduction,
-        "LATERAL_FLOOR": p.lateral_target_floor, "SPLIT_RATIO": p.split_mu_ratio,
-        "YAW_TORQUE_RATE": p.yaw_moment_torque_rate_nmps, "MAX_SIDE": p.max_side_difference_nm,
-        "REAR_SIDE": p.rear_side_difference_nm, "RECOVERY_SPEED": p.recovery_speed_mps,
-        "RECOVERY_SIDE": p.recovery_side_difference_nm, "LOAD_FILTER": p.estimator_load_filter_s,
+        "RW": v.wheel_radius_m,
+        "IW": v.wheel_inertia_kgm2,
+        "MASS": v.mass_kg,
+        "IZZ": v.yaw_inertia_kgm2,
+        "LR": v.cg_to_rear_axle_m,
+        "L": v.wheelbase_m,
+        "HALF_TRACK": v.track_width_m / 2.0,
+        "KY": config.tyre.lateral_force_factor,
+        "V_MIN": config.tyre.min_slip_speed_mps,
+        "RATE_STEP": a.rate_limit_nmps * h,
+        "H": h,
+        "TARGET_MODE": _TARGET_MODES[p.target_mode],
+        "TARGET_SLIP": p.target_slip,
+        "PEAK_MARGIN": p.peak_margin,
+        "KP": p.kp_nm,
+        "KI": p.ki_nmps,
+        "KD": p.kd_nms,
+        "DERIVATIVE_FILTER": p.derivative_filter_s,
+        "SCHEDULE": _SCHEDULES[p.gain_schedule],
+        "REF_SPEED": p.gain_reference_speed_mps,
+        "MAX_SCALE": p.gain_schedule_max_scale,
+        "FF_GAIN": p.feedforward_gain,
+        "RATE_TRACKING": float(p.rate_limit_tracking),
+        "V_ON": p.activation_speed_mps,
+        "LATERAL_REDUCTION": p.lateral_target_reduction,
+        "LATERAL_FLOOR": p.lateral_target_floor,
+        "SPLIT_RATIO": p.split_mu_ratio,
+        "YAW_TORQUE_RATE": p.yaw_moment_torque_rate_nmps,
+        "MAX_SIDE": p.max_side_difference_nm,
+        "REAR_SIDE": p.rear_side_difference_nm,
+        "RECOVERY_SPEED": p.recovery_speed_mps,
+        "RECOVERY_SIDE": p.recovery_side_difference_nm,
+        "LOAD_FILTER": p.estimator_load_filter_s,
         "MAX_LATERAL_SLIP": p.estimator_max_lateral_slip,
         "SHARED_AY": p.estimator_shared_lateral_accel_mps2,
         "SOLVE_EVERY": max(1, int(round(p.estimator_update_period_s / h))),
-        "ABS": float(mode.abs), "INTEGRATED": float(mode.integrated),
-        "HAS_REFERENCE": float(p.gain_reference_speed_mps > 0.0), "K_REF": k_ref, "P_REF": p_ref,
-        "TAU": a.time_constant_s, "ACTUATOR_RATE": a.rate_limit_nmps, "T_MAX": a.max_torque_nm,
+        "ABS": float(mode.abs),
+        "INTEGRATED": float(mode.integrated),
+        "HAS_REFERENCE": float(p.gain_reference_speed_mps > 0.0),
+        "K_REF": k_ref,
+        "P_REF": p_ref,
+        "TAU": a.time_constant_s,
+        "ACTUATOR_RATE": a.rate_limit_nmps,
+        "T_MAX": a.max_torque_nm,
         "LOAD_DECAY": math.exp(-h / p.estimator_load_filter_s),
         # static axle loads m g l_r / L and m g l_f / L
         "STATIC_FRONT": v.mass_kg * v.gravity_mps2 * v.cg_to_rear_axle_m / v.wheelbase_m,
         "STATIC_REAR": v.mass_kg * v.gravity_mps2 * v.cg_to_front_axle_m / v.wheelbase_m,
-        "ROLL_SHARE": p.estimator_front_roll_share, "CG_HEIGHT": v.cg_height_m,
-        "TRACK": v.track_width_m, "REF_POLE": p.gain_reference_pole_per_s,
-        "FIT_C4": fits.c4, "FIT_DECAY": fits.decay, "FIT_MIN_SLIP": fits.min_slip,
-        "FIT_RESET_ERROR": fits.reset_error, "FIT_MIN_WEIGHT": fits.min_weight,
+        "ROLL_SHARE": p.estimator_front_roll_share,
+        "CG_HEIGHT": v.cg_height_m,
+        "TRACK": v.track_width_m,
+        "REF_POLE": p.gain_reference_pole_per_s,
+        "FIT_C4": fits.c4,
+        "FIT_DECAY": fits.decay,
+        "FIT_MIN_SLIP": fits.min_slip,
+        "FIT_RESET_ERROR": fits.reset_error,
+        "FIT_MIN_WEIGHT": fits.min_weight,
         "FIT_LOG_STEP": fits.log_step,
-        "WHEEL_X": [xi for xi, _ in positions], "WHEEL_Y": [yi for _, yi in positions],
+        "WHEEL_X": [xi for xi, _ in positions],
+        "WHEEL_Y": [yi for _, yi in positions],
     }
 
 
@@ -137,8 +174,13 @@ class SlipController:
         self.surface = surface  # known surface, used by target_mode surface_peak
         if p.target_mode == "surface_peak" and surface is None:
             raise ValueError("slip.target_mode surface_peak needs the surface")
-        self.known_curve = None if surface is None else Curve(
-            surface.scale * surface.c1, surface.c2, surface.scale * surface.c3, surface.c4)
+        self.known_curve = (
+            None
+            if surface is None
+            else Curve(
+                surface.scale * surface.c1, surface.c2, surface.scale * surface.c3, surface.c4
+            )
+        )
         # rows 0-3: each wheel's fit; row 4: the given surface
         self.curves = np.zeros((5, 4))
         if self.known_curve is not None:
@@ -167,10 +209,34 @@ class SlipController:
             return
         f = self.fits
         c, w, g = self.config_vector, self.wheel_state.copy(), self.state.copy()
-        arrays = [a.copy() for a in (f.s11, f.s12, f.s1y, f.s22, f.s2y, f.syy, f.weight, f.grid,
-                                     f.fitted, f.has_fit, f.resets)]
-        k.step(c, w, g, self.curves.copy(), arrays[9], np.full(4, 100.0),
-               np.array([25.0, 0.0, 0.0]), np.full(4, 100.0), np.zeros(4), np.zeros(4))
+        arrays = [
+            a.copy()
+            for a in (
+                f.s11,
+                f.s12,
+                f.s1y,
+                f.s22,
+                f.s2y,
+                f.syy,
+                f.weight,
+                f.grid,
+                f.fitted,
+                f.has_fit,
+                f.resets,
+            )
+        ]
+        k.step(
+            c,
+            w,
+            g,
+            self.curves.copy(),
+            arrays[9],
+            np.full(4, 100.0),
+            np.array([25.0, 0.0, 0.0]),
+            np.full(4, 100.0),
+            np.zeros(4),
+            np.zeros(4),
+        )
         k.learn(c, w, g, *arrays)
         _WARM = True
 
@@ -193,11 +259,29 @@ class SlipController:
         publishing the command, so the estimator's work is off the lockstep's
         critical path.  Either way the numbers are the same."""
         f = self.fits
-        k.learn(self.config_vector, self.wheel_state, self.state, f.s11, f.s12, f.s1y, f.s22, f.s2y,
-                f.syy, f.weight, f.grid, f.fitted, f.has_fit, f.resets)
+        k.learn(
+            self.config_vector,
+            self.wheel_state,
+            self.state,
+            f.s11,
+            f.s12,
+            f.s1y,
+            f.s22,
+            f.s2y,
+            f.syy,
+            f.weight,
+            f.grid,
+            f.fitted,
+            f.has_fit,
+            f.resets,
+        )
 
-    def step(self, wheel_speeds: Sequence[float], twist: Sequence[float],
-             brake_request_nm: Sequence[float]) -> tuple[list[float], list[float]]:
+    def step(
+        self,
+        wheel_speeds: Sequence[float],
+        twist: Sequence[float],
+        brake_request_nm: Sequence[float],
+    ) -> tuple[list[float], list[float]]:
         """One control period: returns (wheel_slip, brake_torque_nm) for FL, FR, RL, RR."""
         self.learn()
         omega, measured, request = self._omega, self._twist, self._request
@@ -205,7 +289,17 @@ class SlipController:
         omega[0], omega[1], omega[2], omega[3] = wheel_speeds
         measured[k.TWIST_VX], measured[k.TWIST_VY], measured[k.TWIST_YAW_RATE] = twist
         request[0], request[1], request[2], request[3] = brake_request_nm
-        k.step(self.config_vector, self.wheel_state, self.state, self.curves, self.fits.has_fit,
-               omega, measured, request, self._slip, self._command)
+        k.step(
+            self.config_vector,
+            self.wheel_state,
+            self.state,
+            self.curves,
+            self.fits.has_fit,
+            omega,
+            measured,
+            request,
+            self._slip,
+            self._command,
+        )
         self.targets = self.wheel_state[k.W_TARGET].tolist()
         return self._slip.tolist(), self._command.tolist()

@@ -13,6 +13,7 @@ state ``w`` (:data:`WHEEL_STATE`, rows ``W_*``, one column per wheel FL, FR, RL,
 the scalar state ``g`` (:data:`SCALAR_STATE`, ``G_*``) and the measured twist
 (:data:`TWIST`, ``TWIST_*``); the surface fits are those of :class:`.estimator.CurveFits`.
 """
+
 from __future__ import annotations
 
 import math
@@ -36,44 +37,44 @@ WHEELS = 4  # FL, FR, RL, RR: the order of every per-wheel block and column
 
 # configuration vector c, packed by name by slip.SlipController
 _slots = Slots(globals())
-C_RW, C_IW, C_MASS, C_IZZ = _slots.take(4)                    # r_w, I_w, m, I_zz
-C_LR, C_L, C_HALF_TRACK = _slots.take(3)                      # l_r, L, t_w / 2
-C_KY, C_V_MIN = _slots.take(2)                                # k_y, v_eps of the slip estimate
-C_RATE_STEP, C_H = _slots.take(2)                             # dT_max h (N m per period), period h
+C_RW, C_IW, C_MASS, C_IZZ = _slots.take(4)  # r_w, I_w, m, I_zz
+C_LR, C_L, C_HALF_TRACK = _slots.take(3)  # l_r, L, t_w / 2
+C_KY, C_V_MIN = _slots.take(2)  # k_y, v_eps of the slip estimate
+C_RATE_STEP, C_H = _slots.take(2)  # dT_max h (N m per period), period h
 C_TARGET_MODE, C_TARGET_SLIP, C_PEAK_MARGIN = _slots.take(3)  # TARGET_*, lambda_ref, margin
-C_KP, C_KI, C_KD, C_DERIVATIVE_FILTER = _slots.take(4)        # reference K_p, K_i, K_d; T_f
-C_SCHEDULE, C_REF_SPEED, C_MAX_SCALE = _slots.take(3)         # SCHEDULE_*, v_ref, largest scale
-C_FF_GAIN, C_RATE_TRACKING, C_V_ON = _slots.take(3)           # T_ff weight, back-calculation, v_on
-C_LATERAL_REDUCTION, C_LATERAL_FLOOR = _slots.take(2)         # the friction-circle target
-C_SPLIT_RATIO, C_YAW_TORQUE_RATE = _slots.take(2)             # split-mu: detection, build-up rate
-C_MAX_SIDE, C_REAR_SIDE = _slots.take(2)                      # split-mu limits front, rear
-C_RECOVERY_SPEED, C_RECOVERY_SIDE = _slots.take(2)            # ... and towards the stop
-C_LOAD_FILTER, C_MAX_LATERAL_SLIP = _slots.take(2)            # lateral-demand estimate
-C_SHARED_AY, C_SOLVE_EVERY = _slots.take(2)                   # fit sharing; periods per refit
-C_ABS, C_INTEGRATED = _slots.take(2)                          # the mode's switches, 1.0 or 0.0
-C_HAS_REFERENCE, C_K_REF, C_P_REF = _slots.take(3)            # K_cr, P_cr of the bench's loop
-C_TAU, C_ACTUATOR_RATE, C_T_MAX = _slots.take(3)              # actuator tau_b, dT_max, T_b
-C_LOAD_DECAY = _slots.one()                                   # e^(-h / T) of the load estimate
-C_STATIC_FRONT, C_STATIC_REAR = _slots.take(2)                # static axle loads, N
-C_ROLL_SHARE, C_CG_HEIGHT, C_TRACK = _slots.take(3)           # load transfer
-C_REF_POLE = _slots.one()                                     # the bench's wheel pole a_ref
-C_FIT_C4, C_FIT_DECAY, C_FIT_MIN_SLIP = _slots.take(3)        # surface fit (estimator.CurveFits)
+C_KP, C_KI, C_KD, C_DERIVATIVE_FILTER = _slots.take(4)  # reference K_p, K_i, K_d; T_f
+C_SCHEDULE, C_REF_SPEED, C_MAX_SCALE = _slots.take(3)  # SCHEDULE_*, v_ref, largest scale
+C_FF_GAIN, C_RATE_TRACKING, C_V_ON = _slots.take(3)  # T_ff weight, back-calculation, v_on
+C_LATERAL_REDUCTION, C_LATERAL_FLOOR = _slots.take(2)  # the friction-circle target
+C_SPLIT_RATIO, C_YAW_TORQUE_RATE = _slots.take(2)  # split-mu: detection, build-up rate
+C_MAX_SIDE, C_REAR_SIDE = _slots.take(2)  # split-mu limits front, rear
+C_RECOVERY_SPEED, C_RECOVERY_SIDE = _slots.take(2)  # ... and towards the stop
+C_LOAD_FILTER, C_MAX_LATERAL_SLIP = _slots.take(2)  # lateral-demand estimate
+C_SHARED_AY, C_SOLVE_EVERY = _slots.take(2)  # fit sharing; periods per refit
+C_ABS, C_INTEGRATED = _slots.take(2)  # the mode's switches, 1.0 or 0.0
+C_HAS_REFERENCE, C_K_REF, C_P_REF = _slots.take(3)  # K_cr, P_cr of the bench's loop
+C_TAU, C_ACTUATOR_RATE, C_T_MAX = _slots.take(3)  # actuator tau_b, dT_max, T_b
+C_LOAD_DECAY = _slots.one()  # e^(-h / T) of the load estimate
+C_STATIC_FRONT, C_STATIC_REAR = _slots.take(2)  # static axle loads, N
+C_ROLL_SHARE, C_CG_HEIGHT, C_TRACK = _slots.take(3)  # load transfer
+C_REF_POLE = _slots.one()  # the bench's wheel pole a_ref
+C_FIT_C4, C_FIT_DECAY, C_FIT_MIN_SLIP = _slots.take(3)  # surface fit (estimator.CurveFits)
 C_FIT_RESET_ERROR, C_FIT_MIN_WEIGHT, C_FIT_LOG_STEP = _slots.take(3)
-C_WHEEL_X = _slots.block(WHEELS)                              # wheel positions x_i, m
-C_WHEEL_Y = _slots.block(WHEELS)                              # y_i, m
+C_WHEEL_X = _slots.block(WHEELS)  # wheel positions x_i, m
+C_WHEEL_Y = _slots.block(WHEELS)  # y_i, m
 CONFIG = _slots.layout("C_")
 
 # rows of the per-wheel state w (one column per wheel)
 _slots = Slots(globals())
 W_ACTIVE, W_ACTIVE_TIME, W_LAST_COMMAND, W_TARGET = _slots.take(4)
-W_MEAN_TORQUE, W_ACTUATOR_TORQUE = _slots.take(2)         # of the actuator's model
-W_PEAK_SLIP, W_PEAK_MU = _slots.take(2)                   # lambda*, mu_max of the curve
+W_MEAN_TORQUE, W_ACTUATOR_TORQUE = _slots.take(2)  # of the actuator's model
+W_PEAK_SLIP, W_PEAK_MU = _slots.take(2)  # lambda*, mu_max of the curve
 W_FORCE, W_LATERAL_FORCE, W_LATERAL_SLIP = _slots.take(3)  # F_x, F_y, s_y estimates
-W_FEEDFORWARD, W_HAS_FEEDFORWARD = _slots.take(2)         # T_ff
-W_KP, W_KI, W_KD = _slots.take(3)                         # scheduled gains
-W_INTEGRAL, W_DERIVATIVE = _slots.take(2)                 # the PID's state
+W_FEEDFORWARD, W_HAS_FEEDFORWARD = _slots.take(2)  # T_ff
+W_KP, W_KI, W_KD = _slots.take(3)  # scheduled gains
+W_INTEGRAL, W_DERIVATIVE = _slots.take(2)  # the PID's state
 W_LAST_ERROR, W_HAS_LAST_ERROR = _slots.take(2)
-W_SLIP = _slots.one()                                     # lambda of this period
+W_SLIP = _slots.one()  # lambda of this period
 # the last period's response, for learn(), and the one before it
 W_SAMPLE_OMEGA, W_SAMPLE_SLIP, W_SAMPLE_SPEED = _slots.take(3)
 W_SAMPLE_LOAD, W_SAMPLE_TORQUE, W_SAMPLE_LATERAL = _slots.take(3)
@@ -82,7 +83,7 @@ WHEEL_STATE = _slots.layout("W_")
 
 # the scalar state g
 _slots = Slots(globals())
-G_AX, G_AY = _slots.take(2)                             # estimated a_x, a_y (lagged)
+G_AX, G_AY = _slots.take(2)  # estimated a_x, a_y (lagged)
 G_PREVIOUS_VX, G_PREVIOUS_VY, G_HAS_PREVIOUS_TWIST = _slots.take(3)
 G_YAW_ACCELERATION, G_PREVIOUS_YAW_RATE, G_HAS_PREVIOUS_YAW_RATE = _slots.take(3)
 G_SPLIT_TIME_FRONT, G_SPLIT_TIME_REAR = _slots.take(2)  # time since split-mu, or NOT_SPLIT
@@ -170,13 +171,14 @@ def _lateral_demand(c, w, g, vx, vy, yaw_rate, loads):
         xi, yi = c[C_WHEEL_X + i], c[C_WHEEL_Y + i]
         if xi < 0.0:  # rear: kinematic
             w[W_LATERAL_SLIP, i] = abs(vy + yaw_rate * xi) / max(vx - yaw_rate * yi, u_min)
-        else:         # front: force ratio of the combined-slip model
+        else:  # front: force ratio of the combined-slip model
             fx = w[W_FORCE, i]
             w[W_LATERAL_SLIP, i] = 0.0
             if fx > 0.0:
                 w[W_LATERAL_SLIP, i] = min(
                     abs(w[W_LATERAL_FORCE, i]) * w[W_SLIP, i] / (c[C_KY] * fx),
-                    c[C_MAX_LATERAL_SLIP])
+                    c[C_MAX_LATERAL_SLIP],
+                )
 
 
 @njit(cache=True)
@@ -206,8 +208,8 @@ def _target(c, w, curves, row, i, speed, refresh):
     friction circle of its lateral slip in integrated mode."""
     if row >= 0 and refresh:
         w[W_PEAK_SLIP, i], w[W_PEAK_MU, i] = curve_peak(
-            curves[row, 0], curves[row, 1], curves[row, 2], curves[row, 3], speed,
-            w[W_PEAK_SLIP, i])
+            curves[row, 0], curves[row, 1], curves[row, 2], curves[row, 3], speed, w[W_PEAK_SLIP, i]
+        )
     if c[C_TARGET_MODE] == TARGET_FIXED or row < 0:
         peak = c[C_TARGET_SLIP]
     else:
@@ -236,8 +238,9 @@ def _shape_split_mu(c, w, g, commands, speed):
         else:
             low, high = right, left
         if g[clock] == NOT_SPLIT:
-            if (w[W_ACTIVE, low] > 0.0
-                    and commands[high] > c[C_SPLIT_RATIO] * max(commands[low], 1.0)):
+            if w[W_ACTIVE, low] > 0.0 and commands[high] > c[C_SPLIT_RATIO] * max(
+                commands[low], 1.0
+            ):
                 g[clock] = 0.0
             else:
                 continue
@@ -299,13 +302,15 @@ def step(c, w, g, curves, has_fit, omega, twist, requests, slip_out, command_out
             c1, c2, c3, c4 = curves[row, 0], curves[row, 1], curves[row, 2], curves[row, 3]
             sy = w[W_LATERAL_SLIP, i]
             w[W_HAS_FEEDFORWARD, i] = 1.0
-            w[W_FEEDFORWARD, i] = c[C_FF_GAIN] * (_fx(c1, c2, c3, c4, target, sy, v) * loads[i] * rw
-                                                  + spin_down * (1.0 - target))
+            w[W_FEEDFORWARD, i] = c[C_FF_GAIN] * (
+                _fx(c1, c2, c3, c4, target, sy, v) * loads[i] * rw + spin_down * (1.0 - target)
+            )
             if refresh:
                 d = 1e-5
                 lo = target - d if target > d else 0.0
-                slope = ((_fx(c1, c2, c3, c4, target + d, sy, v) - _fx(c1, c2, c3, c4, lo, sy, v))
-                         / (target + d - lo))
+                slope = (
+                    _fx(c1, c2, c3, c4, target + d, sy, v) - _fx(c1, c2, c3, c4, lo, sy, v)
+                ) / (target + d - lo)
                 pole = rw * rw * loads[i] * slope / (iw * max(v, c[C_V_MIN]))
         if refresh:
             scheduled_gains(c, speeds[i], pole, w, i)
@@ -338,9 +343,22 @@ def step(c, w, g, curves, has_fit, omega, twist, requests, slip_out, command_out
         if run_pid:
             previous = w[W_LAST_ERROR, i] if w[W_HAS_LAST_ERROR, i] > 0.0 else error
             command, w[W_INTEGRAL, i], w[W_DERIVATIVE, i] = pid_update(
-                w[W_INTEGRAL, i], w[W_DERIVATIVE, i], previous, error, 0.0, request, 1.0, ff,
-                w[W_KP, i], w[W_KI, i], w[W_KD, i], c[C_DERIVATIVE_FILTER], h, -ff - t_max,
-                t_max - ff)
+                w[W_INTEGRAL, i],
+                w[W_DERIVATIVE, i],
+                previous,
+                error,
+                0.0,
+                request,
+                1.0,
+                ff,
+                w[W_KP, i],
+                w[W_KI, i],
+                w[W_KD, i],
+                c[C_DERIVATIVE_FILTER],
+                h,
+                -ff - t_max,
+                t_max - ff,
+            )
             w[W_LAST_ERROR, i] = error
             w[W_HAS_LAST_ERROR, i] = 1.0
         if w[W_ACTIVE, i] > 0.0:
@@ -360,7 +378,8 @@ def step(c, w, g, curves, has_fit, omega, twist, requests, slip_out, command_out
         command_out[i] = limited
     for i in range(4):
         w[W_ACTUATOR_TORQUE, i], w[W_MEAN_TORQUE, i] = actuator_step(
-            w[W_ACTUATOR_TORQUE, i], command_out[i], c[C_TAU], c[C_ACTUATOR_RATE], t_max, h)
+            w[W_ACTUATOR_TORQUE, i], command_out[i], c[C_TAU], c[C_ACTUATOR_RATE], t_max, h
+        )
         w[W_LAST_COMMAND, i] = command_out[i]
 
 
@@ -384,9 +403,25 @@ def learn(c, w, g, s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, 
             sample[2, i] = 0.5 * (w[W_SAMPLE_SPEED, i] + w[W_PREVIOUS_SPEED, i])
             sample[3, i] = force / (0.5 * (w[W_SAMPLE_LOAD, i] + w[W_PREVIOUS_LOAD, i]))
             sample[4, i] = 1.0 if (torque > 0.0 and w[W_SAMPLE_SPEED, i] > c[C_V_ON]) else 0.0
-        _add_samples(s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, resets, sample,
-                     c[C_FIT_C4], c[C_FIT_DECAY], c[C_FIT_MIN_SLIP], c[C_FIT_RESET_ERROR],
-                     c[C_FIT_MIN_WEIGHT])
+        _add_samples(
+            s11,
+            s12,
+            s1y,
+            s22,
+            s2y,
+            syy,
+            weight,
+            grid,
+            fitted,
+            has_fit,
+            resets,
+            sample,
+            c[C_FIT_C4],
+            c[C_FIT_DECAY],
+            c[C_FIT_MIN_SLIP],
+            c[C_FIT_RESET_ERROR],
+            c[C_FIT_MIN_WEIGHT],
+        )
     for i in range(4):
         w[W_PREVIOUS_OMEGA, i] = w[W_SAMPLE_OMEGA, i]
         w[W_PREVIOUS_SLIP, i] = w[W_SAMPLE_SLIP, i]
@@ -394,6 +429,19 @@ def learn(c, w, g, s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, 
         w[W_PREVIOUS_LOAD, i] = w[W_SAMPLE_LOAD, i]
     g[G_HAS_PREVIOUS_SAMPLE] = 1.0
     if g[G_SAMPLE_SOLVE] > 0.0:
-        _solve_fits(s11, s12, s1y, s22, s2y, syy, weight, grid, c[C_FIT_LOG_STEP], c[C_FIT_C4],
-                    c[C_FIT_MIN_WEIGHT], fitted, has_fit)
+        _solve_fits(
+            s11,
+            s12,
+            s1y,
+            s22,
+            s2y,
+            syy,
+            weight,
+            grid,
+            c[C_FIT_LOG_STEP],
+            c[C_FIT_C4],
+            c[C_FIT_MIN_WEIGHT],
+            fitted,
+            has_fit,
+        )
         g[G_SOLVED] = 1.0

@@ -30,10 +30,11 @@ delta_ff = -M_b / (L C_f),  C_f = sum over the front tyres of
 min(C_0, k_y T_i / (r_w max(lambda_i, lambda_min))), scaled by ``feedforward_gain``.
 The correction is the PID plus the feed-forward, limited in size and rate.
 """
+
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 from ..model.params import Config
 from .modes import Mode
@@ -72,11 +73,20 @@ class SteeringController:
         nominal = p.front_cornering_stiffness_npr
         if torque_nm <= 0.0:
             return nominal
-        braked = self.lateral_factor * torque_nm / (self.wheel_radius_m * max(slip, p.min_stiffness_slip))
+        braked = (
+            self.lateral_factor
+            * torque_nm
+            / (self.wheel_radius_m * max(slip, p.min_stiffness_slip))
+        )
         return min(nominal, braked)
 
-    def step(self, twist: Sequence[float], driver_angle_rad: float, wheel_slip: Sequence[float],
-             brake_torque_nm: Sequence[float]) -> float:
+    def step(
+        self,
+        twist: Sequence[float],
+        driver_angle_rad: float,
+        wheel_slip: Sequence[float],
+        brake_torque_nm: Sequence[float],
+    ) -> float:
         """One control period: the added road-wheel angle (rad)."""
         vx, vy, yaw_rate = twist
         self.yaw_rate_reference = self.reference_yaw_rate(vx, driver_angle_rad)
@@ -100,7 +110,9 @@ class SteeringController:
         self.feedforward_rad = feedforward
         limit = p.max_correction_rad
         error = self.yaw_rate_reference - yaw_rate
-        course_error = self.yaw_integral_rad - p.course_weight * (sideslip - self.initial_sideslip_rad)
+        course_error = self.yaw_integral_rad - p.course_weight * (
+            sideslip - self.initial_sideslip_rad
+        )
         feedback = self.pid.update(error, -2.0 * limit, 2.0 * limit) + p.ki * course_error
         unclipped = feedforward + feedback
         wanted = min(max(unclipped, -limit), limit)

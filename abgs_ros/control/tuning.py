@@ -40,6 +40,7 @@ Table 3: K_p = 0.6 K_cr, T_i = 0.5 P_cr, T_d = 0.125 P_cr, K_i = K_p / T_i, K_d 
 parameter file (``slip.kp_nm`` ... at ``slip.gain_reference_speed_mps`` = the
 bench speed) that ``--params-file`` lays over config/.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -58,9 +59,23 @@ from .roller_bench import BenchPoint, RollerBench, bench_point, static_normal_lo
 from .ultimate import Ultimate, growth_rate, relay, ziegler_nichols
 
 __all__ = [
-    "RULES", "BenchPoint", "LinearLoop", "RollerBench", "Ultimate", "analytic_ultimate",
-    "bench_point", "build_parser", "growth_rate", "loop_discrete", "loop_ultimate", "main",
-    "parameter_file_text", "relay", "static_normal_load", "table3", "ziegler_nichols",
+    "RULES",
+    "BenchPoint",
+    "LinearLoop",
+    "RollerBench",
+    "Ultimate",
+    "analytic_ultimate",
+    "bench_point",
+    "build_parser",
+    "growth_rate",
+    "loop_discrete",
+    "loop_ultimate",
+    "main",
+    "parameter_file_text",
+    "relay",
+    "static_normal_load",
+    "table3",
+    "ziegler_nichols",
 ]
 
 
@@ -141,7 +156,7 @@ def analytic_ultimate(config: Config, point: BenchPoint) -> tuple[float, float]:
 # ---------------------------------------------------------- gains
 #: closed-loop tuning rules: (K_p / K_cr, T_i / P_cr, T_d / P_cr)
 RULES = {
-    "zn": (0.6, 0.5, 0.125),                   # Ziegler-Nichols, paper Table 3
+    "zn": (0.6, 0.5, 0.125),  # Ziegler-Nichols, paper Table 3
     "tyreus-luyben": (1.0 / 3.2, 2.2, 1.0 / 6.3),  # Tyreus & Luyben (1992): the robust variant
 }
 
@@ -155,9 +170,14 @@ def table3(k_cr: float, p_cr: float, rule: str = "zn") -> dict[str, float]:
     return {"kp_nm": kp, "ti_s": ti, "td_s": td, "ki_nmps": kp / ti, "kd_nms": kp * td}
 
 
-def parameter_file_text(result: Ultimate, point: BenchPoint, gains: dict,
-                        analytic: tuple[float, float], loop_pole: float = 0.0,
-                        rule: str = "zn") -> str:
+def parameter_file_text(
+    result: Ultimate,
+    point: BenchPoint,
+    gains: dict,
+    analytic: tuple[float, float],
+    loop_pole: float = 0.0,
+    rule: str = "zn",
+) -> str:
     stamp = time.strftime("%Y-%m-%d %H:%M:%S")
     return (
         f"# abgs tune --method {result.method} --rule {rule} ({stamp}): "
@@ -173,7 +193,8 @@ def parameter_file_text(result: Ultimate, point: BenchPoint, gains: dict,
         f"      ki_nmps: {_float(gains['ki_nmps'])}\n"
         f"      kd_nms: {_float(gains['kd_nms'])}\n"
         f"      gain_reference_speed_mps: {_float(point.speed_mps)}\n"
-        f"      gain_reference_pole_per_s: {_float(loop_pole)}\n")
+        f"      gain_reference_pole_per_s: {_float(loop_pole)}\n"
+    )
 
 
 def _float(x: float) -> str:
@@ -187,29 +208,50 @@ def _float(x: float) -> str:
 def build_parser() -> argparse.ArgumentParser:
     from ..cliargs import Parser, number
 
-    parser = Parser(prog="abgs tune", description=(
-        "Find the ultimate gain and period of the wheel-slip loop on a roller bench (constant "
-        "wheel-centre speed) and write Ziegler-Nichols PID gains (paper Table 3)."))
-    parser.add_argument("--method", choices=("zn", "relay"), default="zn",
-                        help="zn: P-only gain raised to sustained oscillation; "
-                             "relay: Astrom-Hagglund")
-    parser.add_argument("--rule", choices=tuple(RULES), default="zn",
-                        help="gains from K_cr, P_cr: zn = paper Table 3 (default); "
-                             "tyreus-luyben = the robust rule config/controllers.yaml uses")
+    parser = Parser(
+        prog="abgs tune",
+        description=(
+            "Find the ultimate gain and period of the wheel-slip loop on a roller bench (constant "
+            "wheel-centre speed) and write Ziegler-Nichols PID gains (paper Table 3)."
+        ),
+    )
+    parser.add_argument(
+        "--method",
+        choices=("zn", "relay"),
+        default="zn",
+        help="zn: P-only gain raised to sustained oscillation; relay: Astrom-Hagglund",
+    )
+    parser.add_argument(
+        "--rule",
+        choices=tuple(RULES),
+        default="zn",
+        help="gains from K_cr, P_cr: zn = paper Table 3 (default); "
+        "tyreus-luyben = the robust rule config/controllers.yaml uses",
+    )
     parser.add_argument("--surface", help="bench surface (default slip.tune_surface)")
     # the ranges of slip.tune_speed_mps, slip.tune_slip and slip.tune_wheel
-    parser.add_argument("--speed", type=number(0.0, 100.0, exclusive_minimum=True),
-                        help="wheel-centre speed, m/s (default slip.tune_speed_mps)")
-    parser.add_argument("--slip", type=number(0.0, 0.99),
-                        help="operating slip (default slip.tune_slip; 0 = the peak)")
-    parser.add_argument("--wheel", type=number(0, 3, kind=int),
-                        help="0 FL, 1 FR, 2 RL, 3 RR (default slip.tune_wheel)")
-    parser.add_argument("--out", help="parameter file to write "
-                                      "(default runs/tune-<method>-<surface>.yaml)")
-    parser.add_argument("--set", action="append", metavar="KEY=VALUE",
-                        help="override a parameter")
-    parser.add_argument("--params-file", action="append", metavar="FILE",
-                        help="parameter file over config/")
+    parser.add_argument(
+        "--speed",
+        type=number(0.0, 100.0, exclusive_minimum=True),
+        help="wheel-centre speed, m/s (default slip.tune_speed_mps)",
+    )
+    parser.add_argument(
+        "--slip",
+        type=number(0.0, 0.99),
+        help="operating slip (default slip.tune_slip; 0 = the peak)",
+    )
+    parser.add_argument(
+        "--wheel",
+        type=number(0, 3, kind=int),
+        help="0 FL, 1 FR, 2 RL, 3 RR (default slip.tune_wheel)",
+    )
+    parser.add_argument(
+        "--out", help="parameter file to write (default runs/tune-<method>-<surface>.yaml)"
+    )
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a parameter")
+    parser.add_argument(
+        "--params-file", action="append", metavar="FILE", help="parameter file over config/"
+    )
     return parser
 
 
@@ -234,8 +276,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"abgs: error: {exc}", file=sys.stderr)
         return FAILED
     gains = table3(result.k_cr, result.p_cr, args.rule)
-    text = parameter_file_text(result, point, gains, analytic, LinearLoop.at(config, point).a,
-                               args.rule)
+    text = parameter_file_text(
+        result, point, gains, analytic, LinearLoop.at(config, point).a, args.rule
+    )
     try:
         write_text_atomic(out, text)
     except RunFailed as exc:
@@ -246,8 +289,9 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _experiment(args: argparse.Namespace) -> tuple[Config, BenchPoint, Path,
-                                                   tuple[float, float], Ultimate]:
+def _experiment(
+    args: argparse.Namespace,
+) -> tuple[Config, BenchPoint, Path, tuple[float, float], Ultimate]:
     """Configuration, bench point, output path, linearised and measured ultimate point;
     every input is checked before the trials, which take seconds."""
     from ..outputs import check_writable_file
@@ -264,28 +308,42 @@ def _experiment(args: argparse.Namespace) -> tuple[Config, BenchPoint, Path,
     return config, point, out, analytic, result
 
 
-def _report(args: argparse.Namespace, point: BenchPoint, result: Ultimate,
-            analytic: tuple[float, float], gains: dict) -> None:
+def _report(
+    args: argparse.Namespace,
+    point: BenchPoint,
+    result: Ultimate,
+    analytic: tuple[float, float],
+    gains: dict,
+) -> None:
     """The bench, both ultimate points and the gains, on stdout."""
     dev_k = result.k_cr / analytic[0] - 1.0
     dev_p = result.p_cr / analytic[1] - 1.0
-    print(f"bench: {point.surface.name}, wheel {point.wheel}, v = {point.speed_mps:g} m/s, "
-          f"slip {point.slip:.4f}, F_z = {point.normal_load_n:.1f} N, "
-          f"dmu/dslip = {point.slope:.4g}")
+    print(
+        f"bench: {point.surface.name}, wheel {point.wheel}, v = {point.speed_mps:g} m/s, "
+        f"slip {point.slip:.4f}, F_z = {point.normal_load_n:.1f} N, "
+        f"dmu/dslip = {point.slope:.4g}"
+    )
     trials = f"; {len(result.trials)} trials" if args.method == "zn" else ""
-    print(f"{args.method}: K_cr = {result.k_cr:.6g} N m/unit slip, "
-          f"P_cr = {result.p_cr * 1e3:.4g} ms"
-          + (f" ({result.note})" if result.note else "") + trials)
-    print(f"linearised loop: K_cr = {analytic[0]:.6g} N m/unit slip, "
-          f"P_cr = {analytic[1] * 1e3:.4g} ms (experiment {dev_k:+.1%}, {dev_p:+.1%})")
+    print(
+        f"{args.method}: K_cr = {result.k_cr:.6g} N m/unit slip, "
+        f"P_cr = {result.p_cr * 1e3:.4g} ms" + (f" ({result.note})" if result.note else "") + trials
+    )
+    print(
+        f"linearised loop: K_cr = {analytic[0]:.6g} N m/unit slip, "
+        f"P_cr = {analytic[1] * 1e3:.4g} ms (experiment {dev_k:+.1%}, {dev_p:+.1%})"
+    )
     rule = "Table 3" if args.rule == "zn" else args.rule
-    print(f"{rule}: K_p = {gains['kp_nm']:.6g} N m, T_i = {gains['ti_s'] * 1e3:.4g} ms, "
-          f"T_d = {gains['td_s'] * 1e3:.4g} ms -> K_i = {gains['ki_nmps']:.6g} N m/s, "
-          f"K_d = {gains['kd_nms']:.6g} N m s (per unit slip, at {point.speed_mps:g} m/s)")
+    print(
+        f"{rule}: K_p = {gains['kp_nm']:.6g} N m, T_i = {gains['ti_s'] * 1e3:.4g} ms, "
+        f"T_d = {gains['td_s'] * 1e3:.4g} ms -> K_i = {gains['ki_nmps']:.6g} N m/s, "
+        f"K_d = {gains['kd_nms']:.6g} N m s (per unit slip, at {point.speed_mps:g} m/s)"
+    )
     if args.rule == "zn":
-        print("note: Table 3 aims at quarter-amplitude decay of the linear loop; in the car "
-              "the brake actuator's rate limit makes these gains limit-cycle "
-              "(--rule tyreus-luyben gives the defaults)")
+        print(
+            "note: Table 3 aims at quarter-amplitude decay of the linear loop; in the car "
+            "the brake actuator's rate limit makes these gains limit-cycle "
+            "(--rule tyreus-luyben gives the defaults)"
+        )
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ roller bench (:mod:`.roller_bench`): the ultimate gain K_cr and period P_cr.
 Both run at the lockstep period; :mod:`.tuning` explains how far they sit from the
 linearised loop's ultimate point and why.
 """
+
 from __future__ import annotations
 
 import math
@@ -25,7 +26,7 @@ class Ultimate:
     method: str
     k_cr: float
     p_cr: float
-    trials: list = field(default_factory=list)   # zn: (K, growth 1/s); relay: (d, a, P)
+    trials: list = field(default_factory=list)  # zn: (K, growth 1/s); relay: (d, a, P)
     note: str = ""
 
 
@@ -108,13 +109,15 @@ def _bracket(growth, k: float, factor: float) -> tuple[float, float, float, floa
     if high is None:
         raise RuntimeError("no sustained oscillation up to the largest gain tried")
     if low is None:
-        raise RuntimeError("the loop oscillates at the starting gain; "
-                           "lower slip.tune_start_gain_nm")
+        raise RuntimeError(
+            "the loop oscillates at the starting gain; lower slip.tune_start_gain_nm"
+        )
     return low, g_low, high, g_high
 
 
-def _refine(growth, low: float, g_low: float, high: float, g_high: float,
-            tolerance: float) -> float:
+def _refine(
+    growth, low: float, g_low: float, high: float, g_high: float, tolerance: float
+) -> float:
     """K_cr: the bracket narrowed to ``tolerance`` (relative), then the growth rate's zero
     interpolated in it."""
     while high / low - 1.0 > tolerance:
@@ -177,6 +180,11 @@ def relay(config: Config, point: BenchPoint) -> Ultimate:
         raise RuntimeError("relay limit cycle smaller than the hysteresis")
     k_cr = 4.0 * d / (math.pi * math.sqrt(amplitude * amplitude - eps * eps))
     peak = 0.5 * (max(errors[first:last]) - min(errors[first:last]))
-    return Ultimate("relay", k_cr, p_cr, [(d, amplitude, p_cr)],
-                    note=f"limit cycle: fundamental {amplitude:.3e}, peak {peak:.3e} (slip), "
-                         f"{len(ups) - 1} cycles")
+    return Ultimate(
+        "relay",
+        k_cr,
+        p_cr,
+        [(d, amplitude, p_cr)],
+        note=f"limit cycle: fundamental {amplitude:.3e}, peak {peak:.3e} (slip), "
+        f"{len(ups) - 1} cycles",
+    )

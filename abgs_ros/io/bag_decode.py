@@ -8,6 +8,7 @@ array layout) is the same in every message of a topic, so after the first messag
 prefix comparison and one ``unpack_from`` do.  A stamped message must carry its step's
 time; the first message that does not decode stops the topic, with one sentence why.
 """
+
 from __future__ import annotations
 
 import struct
@@ -42,8 +43,15 @@ def _align(pos: int, n: int) -> int:
 class TopicTrack:
     """One topic being read: its kept values, appended to an ``array('d')``."""
 
-    def __init__(self, name: str, type_name: str, size: int, keep: tuple[int, ...],
-                 cols: list[int], period_ns: int):
+    def __init__(
+        self,
+        name: str,
+        type_name: str,
+        size: int,
+        keep: tuple[int, ...],
+        cols: list[int],
+        period_ns: int,
+    ):
         self.name, self.type_name, self.size = name, type_name, size
         self.keep, self.cols = keep, cols
         self.values: array | None = array("d")
@@ -52,8 +60,11 @@ class TopicTrack:
         self.period_ns = period_ns
         kind = type_name.rsplit("/", 1)[-1]
         self.stamped = kind.endswith("Stamped") or kind == "Clock"
-        self._layout = {"Clock": self._layout_clock, "Float64MultiArray": self._layout_array,
-                        "Float64": self._layout_float}.get(kind, self._layout_stamped)
+        self._layout = {
+            "Clock": self._layout_clock,
+            "Float64MultiArray": self._layout_array,
+            "Float64": self._layout_float,
+        }.get(kind, self._layout_stamped)
         # the layout of the last message decoded: header bytes, the fixed bytes from
         # ``start`` to ``offset`` (frame id, array layout), total length, unpackers
         self._head = b""
@@ -68,22 +79,29 @@ class TopicTrack:
         if self.stopped:
             return
         try:
-            if not (len(data) == self._length and data.startswith(self._head)
-                    and data.startswith(self._fixed, self._start)):
+            if not (
+                len(data) == self._length
+                and data.startswith(self._head)
+                and data.startswith(self._fixed, self._start)
+            ):
                 self._layout(data)  # the first message, or one laid out otherwise
             if self.stamped:
                 sec, nanosec = self._stamp(data, 4)
                 if sec * NS + nanosec != self.count * self.period_ns:
-                    raise BadMessage(f"stamped {sec * NS + nanosec} ns, where step {self.count} "
-                                     f"is at {self.count * self.period_ns} ns (messages missing "
-                                     f"before it, or a control period other than the "
-                                     f"configuration's)")
+                    raise BadMessage(
+                        f"stamped {sec * NS + nanosec} ns, where step {self.count} "
+                        f"is at {self.count * self.period_ns} ns (messages missing "
+                        f"before it, or a control period other than the "
+                        f"configuration's)"
+                    )
             if self.keep:
                 v = self._unpack(data, self._offset)
                 self.values.extend(v if self._all else [v[i] for i in self.keep])
         except (BadMessage, struct.error) as exc:
-            self.stopped = (f"message {self.count} on {bag_name(self.name)}: {exc}; that topic is "
-                            f"read up to step {self.count}")
+            self.stopped = (
+                f"message {self.count} on {bag_name(self.name)}: {exc}; that topic is "
+                f"read up to step {self.count}"
+            )
             return
         self.count += 1
 
@@ -130,4 +148,4 @@ def decode_string(data: bytes) -> str:
     """The text of a CDR-serialized ``std_msgs/String`` (BadMessage, struct.error)."""
     e = _endian(data)
     (length,) = struct.unpack_from(e + "I", data, 4)
-    return bytes(data[8:8 + length]).rstrip(b"\x00").decode()
+    return bytes(data[8 : 8 + length]).rstrip(b"\x00").decode()

@@ -75,8 +75,11 @@ class BagReader:
                 qos = channel.metadata.get("offered_qos_profiles", "")
                 prev = out.get(channel.topic)
                 count = scan.counts.get(cid, 0) + (prev.message_count if prev else 0)
-                out[channel.topic] = TopicInfo(prev.type_name if prev else type_name,
-                                               prev.offered_qos_profiles if prev else qos, count)
+                out[channel.topic] = TopicInfo(
+                    prev.type_name if prev else type_name,
+                    prev.offered_qos_profiles if prev else qos,
+                    count,
+                )
         return out
 
     def message_counts(self) -> dict[str, int]:
@@ -139,8 +142,14 @@ class BagReader:
                     if channel is None or (wanted is not None and channel.topic not in wanted):
                         continue
                     schema = scan.schemas.get(channel.schema_id)
-                    yield BagMessage(channel.topic, schema.name if schema else "", data,
-                                     log_time, publish_time, sequence)
+                    yield BagMessage(
+                        channel.topic,
+                        schema.name if schema else "",
+                        data,
+                        log_time,
+                        publish_time,
+                        sequence,
+                    )
             if scan.problem and scan.problem not in self.problems:
                 self.problems.append(scan.problem)
 

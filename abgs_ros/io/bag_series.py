@@ -26,6 +26,7 @@ holds the steps every per-step topic has whole (``BagSeries.steps``; a controlle
 topics the plant's fallback replaced excepted); ``BagSeries.expected_steps`` is what
 the bag claims the run had (None when nothing says, as for a cut file on its own).
 """
+
 from __future__ import annotations
 
 import json
@@ -62,11 +63,19 @@ _DIAG_COLS = [_COL["yaw_rad"]] + list(range(_COL["fz_n_fl"], _COL["susp_zurd_mps
 PLANT_TOPICS = {
     "/clock": (_CLOCK, 0, (), []),
     "wheel_speeds": (_ARRAY, 4, (0, 1, 2, 3), _wheel_cols("omega_rps")),
-    "vehicle/twist": (_STAMPED.format("Twist"), 6, (0, 1, 5),
-                      _cols("vx_mps", "vy_mps", "yaw_rate_rps")),
+    "vehicle/twist": (
+        _STAMPED.format("Twist"),
+        6,
+        (0, 1, 5),
+        _cols("vx_mps", "vy_mps", "yaw_rate_rps"),
+    ),
     "vehicle/pose": (_STAMPED.format("Pose"), 7, (0, 1), _cols("x_m", "y_m")),
-    "vehicle/accel": (_STAMPED.format("Accel"), 6, (0, 1, 5),
-                      _cols("ax_mps2", "ay_mps2", "yaw_accel_rps2")),
+    "vehicle/accel": (
+        _STAMPED.format("Accel"),
+        6,
+        (0, 1, 5),
+        _cols("ax_mps2", "ay_mps2", "yaw_accel_rps2"),
+    ),
     "driver/brake_request": (_ARRAY, 4, (0, 1, 2, 3), _wheel_cols("request_nm")),
     "driver/steering_angle": (_FLOAT, 1, (0,), _cols("steer_driver_rad")),
     "diagnostics/plant": (_ARRAY, 21, tuple(range(21)), _DIAG_COLS),
@@ -78,9 +87,12 @@ CONTROLLER_TOPICS = {
     "steering_correction": (_FLOAT, 1, (0,), _cols("steer_correction_rad")),
 }
 #: who publishes each controller topic (their fallback event names the controller)
-PUBLISHER = {"wheel_slip": "slip_controller", "brake_torque": "slip_controller",
-             "diagnostics/slip_target": "slip_controller",
-             "steering_correction": "steering_controller"}
+PUBLISHER = {
+    "wheel_slip": "slip_controller",
+    "brake_torque": "slip_controller",
+    "diagnostics/slip_target": "slip_controller",
+    "steering_correction": "steering_controller",
+}
 EVENTS, RUN_STATUS = "diagnostics/events", "diagnostics/run_status"
 
 
@@ -149,8 +161,9 @@ def read_bag(path: Path, config: Config, fallback_controllers: set[str] | None =
     problems[:0] = reader.problems
     closed_as = custom.get("abgs_status", "complete")
     if closed_as != "complete":  # the recorder closed the bag when the run stopped early
-        problems.append(f"the recorder closed the bag before the run finished "
-                        f"(abgs_status: {closed_as})")
+        problems.append(
+            f"the recorder closed the bag before the run finished (abgs_status: {closed_as})"
+        )
     read_counts = {t: 0 for t in info}  # every topic of the bag, those with none read too
     read_counts.update(reader.read_counts or {})
     counts = dict(read_counts)
@@ -161,14 +174,17 @@ def read_bag(path: Path, config: Config, fallback_controllers: set[str] | None =
     listed = _check_stated_counts(reader, planned, read_counts, stopped_early, problems)
     steps, most = _plant_steps(tracks, read_counts, stopped_early, problems)
     plant_names = {bag_name(n) for n in PLANT_TOPICS}
-    claims = [*(n for t, n in (planned or {}).items() if t in plant_names),
-              *(n for t, n in listed.items() if t in plant_names)]
+    claims = [
+        *(n for t, n in (planned or {}).items() if t in plant_names),
+        *(n for t, n in listed.items() if t in plant_names),
+    ]
     if status.get("state") == "finished" and isinstance(status.get("steps"), int):
         claims.append(status["steps"])
     fallback = {str(e.get("controller")) for e in events if e.get("kind") == "fallback"}
     fallback |= set(fallback_controllers or ())
-    steps, notes = _controller_steps(tracks, steps, most, read_counts, fallback, stopped_early,
-                                     problems)
+    steps, notes = _controller_steps(
+        tracks, steps, most, read_counts, fallback, stopped_early, problems
+    )
     # what the run had: what the writer, metadata.yaml or the plant said; else, for a file
     # read to its end, what was read; for a cut one, nothing known
     expected = max(claims + [steps]) if claims or not stopped_early else None
@@ -176,16 +192,19 @@ def read_bag(path: Path, config: Config, fallback_controllers: set[str] | None =
     return BagSeries(series, steps, expected, counts, problems, notes, custom, fallback)
 
 
-def _tracks(path: Path, reader: BagReader, info: dict, period_ns: int,
-            problems: list[str]) -> dict[str, TopicTrack]:
+def _tracks(
+    path: Path, reader: BagReader, info: dict, period_ns: int, problems: list[str]
+) -> dict[str, TopicTrack]:
     """A track per per-step topic in ``info`` (the reader's topics), by bag topic; a
     missing plant topic or a topic of another type is a problem.  BagError when the bag
     has none of them."""
     known = {**PLANT_TOPICS, **CONTROLLER_TOPICS}
     present = {_name(t): t for t in info}
     if not set(known) & set(present) and not reader.problems:  # a damaged one may have lost them
-        raise BagError(f"{path}: none of the per-step topics of a graph run "
-                       f"(it has {', '.join(sorted(info)) or 'no topics'})")
+        raise BagError(
+            f"{path}: none of the per-step topics of a graph run "
+            f"(it has {', '.join(sorted(info)) or 'no topics'})"
+        )
     tracks: dict[str, TopicTrack] = {}
     absent = [bag_name(n) for n in PLANT_TOPICS if n not in present]
     if absent:
@@ -201,8 +220,9 @@ def _tracks(path: Path, reader: BagReader, info: dict, period_ns: int,
     return tracks
 
 
-def _read_messages(reader: BagReader, info: dict,
-                   tracks: dict[str, TopicTrack]) -> tuple[list, list]:
+def _read_messages(
+    reader: BagReader, info: dict, tracks: dict[str, TopicTrack]
+) -> tuple[list, list]:
     """One pass over the bag: per-step messages into their tracks; the JSON payloads of
     the events and run status topics returned, (events, statuses)."""
     events: list[dict] = []
@@ -232,15 +252,20 @@ def _this_run(run_id: str | None, events: list[dict], statuses: list[dict]) -> t
     return events, status
 
 
-def _check_stated_counts(reader: BagReader, planned: dict[str, int] | None,
-                         read_counts: dict[str, int], stopped_early: bool,
-                         problems: list[str]) -> dict[str, int]:
+def _check_stated_counts(
+    reader: BagReader,
+    planned: dict[str, int] | None,
+    read_counts: dict[str, int],
+    stopped_early: bool,
+    problems: list[str],
+) -> dict[str, int]:
     """Compare what the file's summary and metadata.yaml say the bag holds with what was
     read, each difference a problem; returns metadata.yaml's counts ({} if none)."""
     if planned is None:
         if not stopped_early:
-            problems.append("the file has no summary section, so its message counts cannot be "
-                            "checked")
+            problems.append(
+                "the file has no summary section, so its message counts cannot be checked"
+            )
     else:
         problem = count_mismatch("the file's summary section", planned, read_counts)
         if problem:
@@ -251,8 +276,10 @@ def _check_stated_counts(reader: BagReader, planned: dict[str, int] | None,
         problems.append(meta_problem)
     elif meta is not None:
         try:
-            listed = {str(t["topic_metadata"]["name"]): int(t["message_count"])
-                      for t in meta.get("topics_with_message_count") or []}
+            listed = {
+                str(t["topic_metadata"]["name"]): int(t["message_count"])
+                for t in meta.get("topics_with_message_count") or []
+            }
         except (KeyError, TypeError, ValueError) as exc:
             problems.append(f"metadata.yaml: unreadable topic counts ({type(exc).__name__}: {exc})")
         else:
@@ -262,8 +289,12 @@ def _check_stated_counts(reader: BagReader, planned: dict[str, int] | None,
     return listed
 
 
-def _plant_steps(tracks: dict[str, TopicTrack], read_counts: dict[str, int],
-                 stopped_early: bool, problems: list[str]) -> tuple[int, int]:
+def _plant_steps(
+    tracks: dict[str, TopicTrack],
+    read_counts: dict[str, int],
+    stopped_early: bool,
+    problems: list[str],
+) -> tuple[int, int]:
     """(steps every plant topic has whole, the most messages a plant topic has); unequal
     plant topics in a bag read to its end are a problem."""
     plant = {t: tr for t, tr in tracks.items() if tr.name in PLANT_TOPICS}
@@ -272,31 +303,46 @@ def _plant_steps(tracks: dict[str, TopicTrack], read_counts: dict[str, int],
     most = max(in_file.values(), default=0)
     if min(in_file.values(), default=0) != most and not stopped_early:
         short = ", ".join(f"{t} {n}" for t, n in in_file.items() if n != most)
-        problems.append(f"the plant's per-step topics have unequal counts ({short}; the others "
-                        f"{most})")
+        problems.append(
+            f"the plant's per-step topics have unequal counts ({short}; the others {most})"
+        )
     return steps, most
 
 
-def _controller_steps(tracks: dict[str, TopicTrack], steps: int, most: int,
-                      read_counts: dict[str, int], fallback: set[str], stopped_early: bool,
-                      problems: list[str]) -> tuple[int, list[str]]:
+def _controller_steps(
+    tracks: dict[str, TopicTrack],
+    steps: int,
+    most: int,
+    read_counts: dict[str, int],
+    fallback: set[str],
+    stopped_early: bool,
+    problems: list[str],
+) -> tuple[int, list[str]]:
     """(steps, notes) with the controllers' topics: one the plant's fallback replaced
     (a fallback event names its controller) is a note and leaves the steps as they are;
     any other shortfall is a problem and cuts the steps to it."""
     controllers = {t: tr for t, tr in tracks.items() if tr.name in CONTROLLER_TOPICS}
-    replaced = {t for t, tr in controllers.items()
-                if PUBLISHER[tr.name] in fallback and not tr.stopped and tr.count < steps}
+    replaced = {
+        t
+        for t, tr in controllers.items()
+        if PUBLISHER[tr.name] in fallback and not tr.stopped and tr.count < steps
+    }
     for topic, tr in controllers.items():
         if topic in replaced:
             continue
         unequal = tr.count < steps or read_counts.get(topic, 0) > most
         if unequal and not (stopped_early or tr.stopped):  # else already said, or expected
-            problems.append(f"{topic} has {read_counts.get(topic, 0)} messages, the plant's topics "
-                            f"{most}, and no fallback event names {PUBLISHER[tr.name]}")
+            problems.append(
+                f"{topic} has {read_counts.get(topic, 0)} messages, the plant's topics "
+                f"{most}, and no fallback event names {PUBLISHER[tr.name]}"
+            )
         steps = min(steps, tr.count)  # a shortfall nothing explains: no stand-in values either
-    notes = [f"{t}: {tr.count} of {steps} steps; {PUBLISHER[tr.name]} stopped answering and the "
-             f"plant's fallback stands in from step {tr.count}"
-             for t, tr in controllers.items() if t in replaced and tr.count < steps]
+    notes = [
+        f"{t}: {tr.count} of {steps} steps; {PUBLISHER[tr.name]} stopped answering and the "
+        f"plant's fallback stands in from step {tr.count}"
+        for t, tr in controllers.items()
+        if t in replaced and tr.count < steps
+    ]
     return steps, notes
 
 
@@ -325,8 +371,11 @@ def _assemble(tracks: dict[str, TopicTrack], steps: int, config: Config) -> Time
         if name == "brake_torque":
             data[cols, n:] = data[request, n:]  # the driver's request
         else:
-            data[cols, n:] = {"wheel_slip": np.nan, "steering_correction": 0.0,
-                              "diagnostics/slip_target": config.slip.target_slip}[name]
+            data[cols, n:] = {
+                "wheel_slip": np.nan,
+                "steering_correction": 0.0,
+                "diagnostics/slip_target": config.slip.target_slip,
+            }[name]
         filled.update(cols)
     missing = sorted(set(range(len(COLUMNS))) - filled)
     if missing:

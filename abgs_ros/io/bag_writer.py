@@ -31,8 +31,11 @@ from .bag_format import (
 )
 from .msgdefs import message_definition, normalize_type_name
 
-_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                "none": CompressionType.NONE}
+_COMPRESSION = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
 
 _open_writers: weakref.WeakSet[BagWriter] = weakref.WeakSet()
 
@@ -107,8 +110,9 @@ class BagWriter:
         self._close_request: tuple[dict[str, Any] | None] | None = None
         self._file: BinaryIO = open(self.mcap_path, "wb")  # noqa: SIM115 - closed by close()
         try:
-            self._mcap = Writer(self._file, chunk_size=chunk_size,
-                                compression=_COMPRESSION[compression])
+            self._mcap = Writer(
+                self._file, chunk_size=chunk_size, compression=_COMPRESSION[compression]
+            )
             self._mcap.start(profile=PROFILE, library=LIBRARY)
         except BaseException:
             self._file.close()
@@ -136,8 +140,9 @@ class BagWriter:
         with self._lock:
             return self._add_topic(topic, type_name, offered_qos_profiles, definition)
 
-    def _add_topic(self, topic: str, type_name: str, offered_qos_profiles: str,
-                   definition: str | None) -> int:
+    def _add_topic(
+        self, topic: str, type_name: str, offered_qos_profiles: str, definition: str | None
+    ) -> int:
         self._check_open()
         type_name = normalize_type_name(type_name)
         if topic in self._topics:
@@ -164,8 +169,9 @@ class BagWriter:
         self._topics[topic] = _Topic(topic, type_name, offered_qos_profiles, type_hash, channel_id)
         return channel_id
 
-    def write(self, topic: str, serialized: bytes, log_time_ns: int,
-              publish_time_ns: int | None = None) -> None:
+    def write(
+        self, topic: str, serialized: bytes, log_time_ns: int, publish_time_ns: int | None = None
+    ) -> None:
         """Append one CDR-serialized message; ``publish_time_ns`` defaults to the log time.
 
         Sequence numbers count the messages of each topic from 1. Messages should come

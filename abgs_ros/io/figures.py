@@ -27,6 +27,7 @@ This module is the public face; the figures live in one module per kind:
 :mod:`.figures_compare`  the bar charts of ``abgs compare``
 =======================  ===========================================================
 """
+
 from __future__ import annotations
 
 from .figures_common import (

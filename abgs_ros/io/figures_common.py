@@ -6,6 +6,7 @@ canvas only, no global state), draw a line thinned to what a figure can show
 (:func:`plot_thin`), apply the house style (:func:`rc_style`), label stacked panels
 against time, and write a PNG under a temporary name (:func:`save`).
 """
+
 from __future__ import annotations
 
 import os
@@ -24,8 +25,14 @@ WHEEL_NAMES = ("front left", "front right", "rear left", "rear right")
 MODE_COLOURS = {"none": "#7f7f7f", "abs": "#1f77b4", "steer": "#ff7f0e", "integrated": "#2ca02c"}
 RUN_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b")
 DPI = 110
-STYLE = {"font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10, "legend.fontsize": 9,
-         "axes.grid": True, "grid.alpha": 0.35}
+STYLE = {
+    "font.size": 10,
+    "axes.titlesize": 11,
+    "axes.labelsize": 10,
+    "legend.fontsize": 9,
+    "axes.grid": True,
+    "grid.alpha": 0.35,
+}
 
 
 @dataclass
@@ -153,8 +160,9 @@ def rc_style():
 def onset_line(ax, run: RunData, colour: str = "k", label: bool = True) -> None:
     """A dotted vertical line at the run's brake onset (none for a run without braking)."""
     if run.brakes:
-        ax.axvline(run.onset_s, color=colour, ls=":", lw=1.0,
-                   label="brake onset" if label else None)
+        ax.axvline(
+            run.onset_s, color=colour, ls=":", lw=1.0, label="brake onset" if label else None
+        )
 
 
 def label_time_panels(ax, runs: Sequence[RunData], panels: Sequence[tuple[str, str]]) -> None:
@@ -171,5 +179,15 @@ def label_time_panels(ax, runs: Sequence[RunData], panels: Sequence[tuple[str, s
 
 def note(ax, text: str) -> None:
     """``text`` in a box in the middle of ``ax``: why a panel shows nothing to see."""
-    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=10,
-            color="0.3", wrap=True, bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9))
+    ax.text(
+        0.5,
+        0.5,
+        text,
+        transform=ax.transAxes,
+        ha="center",
+        va="center",
+        fontsize=10,
+        color="0.3",
+        wrap=True,
+        bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9),
+    )

@@ -3,6 +3,7 @@
 Stopping distance (with the oracle and ideal limits marked), braking efficiency, path
 deviation and heading change at the stop, from the metrics dicts of the runs compared.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -29,12 +30,28 @@ def _grouped_bars(ax, scenarios, modes, value, colours=MODE_COLOURS, digits=2):
             hs.append(v)
         bars = ax.bar(xs, hs, width * 0.92, color=colours.get(mode, "0.5"), label=mode)
         for b, h in zip(bars, hs, strict=False):
-            ax.annotate(f"{h:.{digits}f}", (b.get_x() + b.get_width() / 2, h), xytext=(0, 2),
-                        textcoords="offset points", ha="center", va="bottom", fontsize=7,
-                        rotation=90)
+            ax.annotate(
+                f"{h:.{digits}f}",
+                (b.get_x() + b.get_width() / 2, h),
+                xytext=(0, 2),
+                textcoords="offset points",
+                ha="center",
+                va="bottom",
+                fontsize=7,
+                rotation=90,
+            )
         for x in missing:
-            ax.annotate("did not\nstop", (x, 0), xytext=(0, 3), textcoords="offset points",
-                        ha="center", va="bottom", fontsize=7, color="0.3", rotation=90)
+            ax.annotate(
+                "did not\nstop",
+                (x, 0),
+                xytext=(0, 3),
+                textcoords="offset points",
+                ha="center",
+                va="bottom",
+                fontsize=7,
+                color="0.3",
+                rotation=90,
+            )
     ax.set_xticks(range(len(scenarios)))
     ax.set_xticklabels(scenarios, rotation=20, ha="right")
     ax.margins(y=0.18)
@@ -45,24 +62,31 @@ class _Runs:
     order (the modes of MODE_COLOURS first, in its order, then others as they come)."""
 
     def __init__(self, rows: Sequence[dict]) -> None:
-        braking = [r for r in rows if r.get("ideal_stopping_distance_m") is not None
-                   or r.get("oracle_stopping_distance_m") is not None]
+        braking = [
+            r
+            for r in rows
+            if r.get("ideal_stopping_distance_m") is not None
+            or r.get("oracle_stopping_distance_m") is not None
+        ]
         self.braking = braking
         self.scenarios = list(dict.fromkeys(r["scenario"] for r in braking))
         known = [m for m in MODE_COLOURS if any(r["mode"] == m for r in braking)]
-        self.modes = known + [m for m in dict.fromkeys(r["mode"] for r in braking)
-                              if m not in known]
+        self.modes = known + [
+            m for m in dict.fromkeys(r["mode"] for r in braking) if m not in known
+        ]
         self.table = {(r["scenario"], r["mode"]): r for r in braking}
         self.width = max(8.0, 1.6 + 1.1 * len(self.scenarios) * max(1, len(self.modes)) * 0.45)
 
     def getter(self, key: str):
         """``value(scenario, mode)``: the metric ``key`` of that run (None if there is no
         such run); with ``present=True``, whether there is one."""
+
         def value(sc, mode, present=False):
             row = self.table.get((sc, mode))
             if present:
                 return row is not None
             return None if row is None else row.get(key)
+
         return value
 
     def bars(self, key: str, digits: int):
@@ -74,9 +98,14 @@ class _Runs:
 
 
 #: the limits marked on each scenario's stopping distances: (metric, line style, label)
-_LIMITS = (("oracle_stopping_distance_m", dict(color="k", lw=2.0), "oracle (best this car can do)"),
-           ("ideal_stopping_distance_m", dict(color="k", lw=1.0, ls=":"),
-            "ideal (peak friction from onset)"))
+_LIMITS = (
+    ("oracle_stopping_distance_m", dict(color="k", lw=2.0), "oracle (best this car can do)"),
+    (
+        "ideal_stopping_distance_m",
+        dict(color="k", lw=1.0, ls=":"),
+        "ideal (peak friction from onset)",
+    ),
+)
 
 
 def _stopping_distance(runs: _Runs) -> Figure:
@@ -119,16 +148,19 @@ def _path_deviation(runs: _Runs) -> Figure:
 def _heading_change(runs: _Runs) -> Figure:
     fig, ax = runs.bars("heading_change_deg", 1)
     ax.set_ylabel("heading error at the stop [deg]")
-    ax.set_title("Heading change per scenario and mode "
-                 "(a spun car shows here, not in the path deviation)")
+    ax.set_title(
+        "Heading change per scenario and mode (a spun car shows here, not in the path deviation)"
+    )
     ax.legend(loc="upper left", ncols=4)
     return fig
 
 
-_CHARTS = {"compare_stopping_distance": _stopping_distance,
-           "compare_braking_efficiency": _braking_efficiency,
-           "compare_path_deviation": _path_deviation,
-           "compare_heading_change": _heading_change}
+_CHARTS = {
+    "compare_stopping_distance": _stopping_distance,
+    "compare_braking_efficiency": _braking_efficiency,
+    "compare_path_deviation": _path_deviation,
+    "compare_heading_change": _heading_change,
+}
 
 
 def compare_figures(rows: Sequence[dict]) -> dict[str, Figure]:

@@ -3,6 +3,7 @@
 The intended path is the one :mod:`abgs_ros.sim.metrics` measures the path deviation
 against (from the pose at brake onset, along the driver's curvature).
 """
+
 from __future__ import annotations
 
 import math
@@ -39,7 +40,7 @@ def _deviation(xy: np.ndarray, path: np.ndarray) -> np.ndarray:
     n = len(path)
     for i, p in enumerate(xy):
         lo, hi = max(0, i - 200), min(n - 1, i + 200)
-        a, b = path[lo:hi], path[lo + 1:hi + 1]
+        a, b = path[lo:hi], path[lo + 1 : hi + 1]
         if len(a) == 0:
             out[i] = 0.0
             continue
@@ -72,8 +73,15 @@ def fig_path(runs: Sequence[RunData], title: str | None = None) -> Figure:
                 i0 = run.onset_index
                 ax[0].plot([x[i0]], [y[i0]], "o", color=c, ms=5)
                 if not drawn_intended:
-                    plot_thin(ax[0], path[:, 0], path[:, 1], color="k", lw=1.1, ls="--",
-                              label="driver's intended path (from brake onset)")
+                    plot_thin(
+                        ax[0],
+                        path[:, 0],
+                        path[:, 1],
+                        color="k",
+                        lw=1.1,
+                        ls="--",
+                        label="driver's intended path (from brake onset)",
+                    )
                     drawn_intended = True
                 travelled = run.distance()[i0:] - run.distance()[i0]
                 xy = np.stack([x, y], axis=1)[i0:]

@@ -31,13 +31,29 @@ _MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publis
 _CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression length
 _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x03, 0x04, 0x05, 0x06
 _OP_FOOTER, _OP_DATA_END = 0x02, 0x0F
-_PARSERS = {_OP_SCHEMA: Schema.read, _OP_CHANNEL: Channel.read, _OP_DATA_END: DataEnd.read,
-            _OP_FOOTER: Footer.read}
-_RECORD_NAMES = {0x01: "header", 0x02: "footer", 0x03: "schema", 0x04: "channel",
-                 0x05: "message", 0x06: "chunk", 0x07: "message index", 0x08: "chunk index",
-                 0x09: "attachment", 0x0A: "attachment index", 0x0B: "statistics",
-                 0x0C: "metadata", 0x0D: "metadata index", 0x0E: "summary offset",
-                 0x0F: "data end"}
+_PARSERS = {
+    _OP_SCHEMA: Schema.read,
+    _OP_CHANNEL: Channel.read,
+    _OP_DATA_END: DataEnd.read,
+    _OP_FOOTER: Footer.read,
+}
+_RECORD_NAMES = {
+    0x01: "header",
+    0x02: "footer",
+    0x03: "schema",
+    0x04: "channel",
+    0x05: "message",
+    0x06: "chunk",
+    0x07: "message index",
+    0x08: "chunk index",
+    0x09: "attachment",
+    0x0A: "attachment index",
+    0x0B: "statistics",
+    0x0C: "metadata",
+    0x0D: "metadata index",
+    0x0E: "summary offset",
+    0x0F: "data end",
+}
 
 
 class _Unreadable(ValueError):
@@ -90,8 +106,9 @@ def read_records(file: Path, scan: Scan) -> Iterator[Any]:
                 if opcode == _OP_DATA_END:
                     expected = items[0].data_section_crc
                     if expected and expected != crc:
-                        raise _Unreadable(f"data section CRC mismatch: {expected} stated, "
-                                          f"{crc} read")
+                        raise _Unreadable(
+                            f"data section CRC mismatch: {expected} stated, {crc} read"
+                        )
                 else:
                     crc = zlib.crc32(body, zlib.crc32(head, crc))
                 good = f.tell()
@@ -130,8 +147,10 @@ def _parse(opcode: int, body: bytes, length: int) -> list[Any]:
 def _message(buf: bytes, start: int, length: int) -> tuple[int, int, int, int, bytes]:
     if length < _MESSAGE_HEAD.size:
         raise _Unreadable(f"a message record of {length} bytes")
-    return (*_MESSAGE_HEAD.unpack_from(buf, start),
-            buf[start + _MESSAGE_HEAD.size:start + length])
+    return (
+        *_MESSAGE_HEAD.unpack_from(buf, start),
+        buf[start + _MESSAGE_HEAD.size : start + length],
+    )
 
 
 def _chunk_records(body: bytes) -> list[Any]:
@@ -148,7 +167,7 @@ def _chunk_records(body: bytes) -> list[Any]:
         if opcode == _OP_MESSAGE:
             items.append(_message(data, pos, length))
         elif opcode in (_OP_SCHEMA, _OP_CHANNEL):
-            items.append(_PARSERS[opcode](ReadDataStream(BytesIO(data[pos:pos + length]))))
+            items.append(_PARSERS[opcode](ReadDataStream(BytesIO(data[pos : pos + length]))))
         pos += length
     return items
 
@@ -157,11 +176,11 @@ def _chunk_data(body: bytes) -> bytes:
     """The records of a chunk record decompressed, their size and CRC checked."""
     _, _, size, crc, name_len = _CHUNK_HEAD.unpack_from(body, 0)
     pos = _CHUNK_HEAD.size
-    compression = body[pos:pos + name_len].decode()
+    compression = body[pos : pos + name_len].decode()
     pos += name_len
     (records_len,) = struct.unpack_from("<Q", body, pos)
     pos += 8
-    packed = body[pos:pos + records_len]
+    packed = body[pos : pos + records_len]
     if len(packed) != records_len:
         raise _Unreadable(f"chunk records of {records_len} bytes in a record of {len(body)}")
     if compression == "zstd":
@@ -187,8 +206,10 @@ def _damage(f: BinaryIO, name: str, size: int, good: int, scan: Scan, exc: Excep
     if scan.footer:
         return f"{name}: the closing magic after the footer is missing or damaged"
     if scan.data_end:
-        return (f"{name}: file ends without a footer in the summary section; "
-                f"all {scan.messages} messages are readable")
+        return (
+            f"{name}: file ends without a footer in the summary section; "
+            f"all {scan.messages} messages are readable"
+        )
     if good >= size:
         return f"{name}: file ends without a footer {after}"
     f.seek(good)
@@ -197,8 +218,10 @@ def _damage(f: BinaryIO, name: str, size: int, good: int, scan: Scan, exc: Excep
     if len(head) < 9 or good + 9 + struct.unpack("<Q", head[1:9])[0] > size:
         return f"{name}: file ends without a footer {after}; the last {what} was incomplete"
     detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
-    return (f"{name}: unreadable {what} at byte {good} of {size} {after} ({detail}); "
-            f"reading stopped there")
+    return (
+        f"{name}: unreadable {what} at byte {good} of {size} {after} ({detail}); "
+        f"reading stopped there"
+    )
 
 
 def read_summary(file: Path) -> Scan | None:
@@ -209,7 +232,7 @@ def read_summary(file: Path) -> Scan | None:
             return None
         f.seek(size - len(MAGIC) - _FOOTER_LEN)
         tail = f.read()
-        if tail[-len(MAGIC):] != MAGIC or tail[0] != 0x02:
+        if tail[-len(MAGIC) :] != MAGIC or tail[0] != 0x02:
             return None
         summary_start, _, summary_crc = struct.unpack("<QQI", tail[9:29])
         if summary_start == 0:

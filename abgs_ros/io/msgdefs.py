@@ -46,8 +46,22 @@ SEPARATOR = "=" * 80
 _TYPE_NAME = re.compile(r"^([a-zA-Z0-9_]+)/(?:msg/)?([a-zA-Z0-9_]+)$")
 _MSG_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
 _PRIMITIVES = frozenset(
-    "bool byte char float32 float64 int8 uint8 int16 uint16 int32 uint32 int64 uint64 "
-    "string".split()
+    [
+        "bool",
+        "byte",
+        "char",
+        "float32",
+        "float64",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "int64",
+        "uint64",
+        "string",
+    ]
 )
 _MAX_DEPTH = 50
 
@@ -109,7 +123,7 @@ def _dependencies(text: str, package: str) -> list[str]:
     return sorted(deps)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _msg_text(type_name: str) -> tuple[str, str]:
     """(package, .msg text) of a type given as ``pkg/Name`` or ``pkg/msg/Name``."""
     match = _TYPE_NAME.match(type_name)
@@ -131,7 +145,7 @@ def _type_hash(type_name: str) -> str:
     return ""
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def message_definition(type_name: str) -> MessageDefinition:
     """The full ros2msg definition of ``type_name`` (``pkg/msg/Name`` or ``pkg/Name``).
 

@@ -42,6 +42,7 @@ The code lives in :mod:`.report_load` (what is read: run directory, bag, metrics
 configuration) and :mod:`.report_doc` (the figures and report.md); this module is the
 command line and re-exports their public names.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -120,27 +121,38 @@ def compare_charts(rows: list[dict], out: Path) -> list[Path]:
 
 # ----------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="abgs report",
-                description="Figures (PNG) and report.md of a run directory or bag. Exit "
-                            "status 1 for a damaged bag: the report of what was readable, "
-                            "marked incomplete.")
-    p.add_argument("run_dir", metavar="RUN_DIR",
-                   help="directory with metrics.json and timeseries.csv or a bag; "
-                        "or a bag's .mcap")
-    p.add_argument("--out", help="output directory (default RUN_DIR/report; for FILE.mcap, "
-                                 "report/ beside it)")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="the run's parameter overrides (for the steering ratio, masses and "
-                        "scenario)")
-    p.add_argument("--params-file", action="append", metavar="FILE",
-                   help="the run's parameter files")
+    p = _Parser(
+        prog="abgs report",
+        description="Figures (PNG) and report.md of a run directory or bag. Exit "
+        "status 1 for a damaged bag: the report of what was readable, "
+        "marked incomplete.",
+    )
+    p.add_argument(
+        "run_dir",
+        metavar="RUN_DIR",
+        help="directory with metrics.json and timeseries.csv or a bag; or a bag's .mcap",
+    )
+    p.add_argument(
+        "--out", help="output directory (default RUN_DIR/report; for FILE.mcap, report/ beside it)"
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="the run's parameter overrides (for the steering ratio, masses and scenario)",
+    )
+    p.add_argument(
+        "--params-file", action="append", metavar="FILE", help="the run's parameter files"
+    )
     return p
 
 
 def _warning(target: Path, damage, out: Path) -> str:
-    return (f"abgs: warning: {target}: incomplete bag, {damage.steps_read()}: "
-            f"{first_problem(damage)}; the partial report in {out / 'report.md'} is marked "
-            f"incomplete")
+    return (
+        f"abgs: warning: {target}: incomplete bag, {damage.steps_read()}: "
+        f"{first_problem(damage)}; the partial report in {out / 'report.md'} is marked "
+        f"incomplete"
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -6,6 +6,7 @@ figure cannot show for this run); the figures (:data:`FIGURES`); a summary table
 (:data:`SUMMARY`, :func:`fixed` decimals); and every metric, exactly (:func:`exact`).
 :func:`write_report` writes the figures one at a time, then report.md last.
 """
+
 from __future__ import annotations
 
 import json
@@ -15,21 +16,39 @@ from typing import Any
 
 # (file stem, figure title in report.md, what it shows)
 FIGURES = (
-    ("fig08_motion", "Fig. 8: position, speed and acceleration",
-     "distance travelled, speed and longitudinal acceleration against time"),
-    ("fig09_braking", "Fig. 9/10: braking performance",
-     "speed, deceleration and braking force (tyre force m·(−a_x) and Σ brake torque / r_w)"),
-    ("fig11_sprung", "Fig. 11: sprung mass response",
-     "body heave velocity and displacement, 2 % settling time and overshoot marked"),
-    ("fig12_unsprung", "Fig. 12: unsprung mass response",
-     "front and rear unsprung velocity and displacement, "
-     "2 % settling time and overshoot marked (front)"),
-    ("fig13_steering", "Fig. 13: steering during braking",
-     "steering correction, road-wheel angle and steering-wheel angle "
-     "(road-wheel angle × steering ratio)"),
+    (
+        "fig08_motion",
+        "Fig. 8: position, speed and acceleration",
+        "distance travelled, speed and longitudinal acceleration against time",
+    ),
+    (
+        "fig09_braking",
+        "Fig. 9/10: braking performance",
+        "speed, deceleration and braking force (tyre force m·(−a_x) and Σ brake torque / r_w)",
+    ),
+    (
+        "fig11_sprung",
+        "Fig. 11: sprung mass response",
+        "body heave velocity and displacement, 2 % settling time and overshoot marked",
+    ),
+    (
+        "fig12_unsprung",
+        "Fig. 12: unsprung mass response",
+        "front and rear unsprung velocity and displacement, "
+        "2 % settling time and overshoot marked (front)",
+    ),
+    (
+        "fig13_steering",
+        "Fig. 13: steering during braking",
+        "steering correction, road-wheel angle and steering-wheel angle "
+        "(road-wheel angle × steering ratio)",
+    ),
     ("slip", "Wheel slip", "per-wheel slip (true and estimated) against the controller's target"),
-    ("brake_torque", "Brake torque",
-     "per-wheel driver request, commanded and applied brake torque"),
+    (
+        "brake_torque",
+        "Brake torque",
+        "per-wheel driver request, commanded and applied brake torque",
+    ),
     ("path", "Path", "X-Y path with the driver's intended path, and the deviation from it"),
 )
 
@@ -105,10 +124,12 @@ def figure_builders(run) -> dict:
     return {
         "fig08_motion": lambda: F.fig_motion([run], f"Vehicle motion: {name} (cf. paper Fig. 8)"),
         "fig09_braking": lambda: F.fig_braking([run], f"Braking: {name} (cf. paper Fig. 9/10)"),
-        "fig11_sprung": lambda: F.fig_suspension(run, "sprung",
-                                                 f"Sprung mass: {name} (cf. paper Fig. 11)"),
-        "fig12_unsprung": lambda: F.fig_suspension(run, "unsprung",
-                                                   f"Unsprung masses: {name} (cf. paper Fig. 12)"),
+        "fig11_sprung": lambda: F.fig_suspension(
+            run, "sprung", f"Sprung mass: {name} (cf. paper Fig. 11)"
+        ),
+        "fig12_unsprung": lambda: F.fig_suspension(
+            run, "unsprung", f"Unsprung masses: {name} (cf. paper Fig. 12)"
+        ),
         "fig13_steering": lambda: F.fig_steering([run], f"Steering: {name} (cf. paper Fig. 13)"),
         "slip": lambda: F.fig_slip(run),
         "brake_torque": lambda: F.fig_torque(run),
@@ -127,24 +148,33 @@ def _notes(run) -> list[str]:
     notes = []
     m = run.metrics
     if not run.has_suspension_states:
-        notes.append("Fig. 11/12: this scenario uses the quasi-static suspension, so the heave "
-                     "states are zero; the suspension figures are only meaningful for the "
-                     "`bump` scenario (half-car).")
+        notes.append(
+            "Fig. 11/12: this scenario uses the quasi-static suspension, so the heave "
+            "states are zero; the suspension figures are only meaningful for the "
+            "`bump` scenario (half-car)."
+        )
     elif m.get("suspension") is None:
-        notes.append("Fig. 11/12: no road step in this scenario, so no settling time or "
-                     "overshoot is marked.")
+        notes.append(
+            "Fig. 11/12: no road step in this scenario, so no settling time or overshoot is marked."
+        )
     if not run.brakes:
-        notes.append("No braking in this scenario: the braking, slip, torque and path figures show "
-                     "a free-rolling car.")
+        notes.append(
+            "No braking in this scenario: the braking, slip, torque and path figures show "
+            "a free-rolling car."
+        )
     if not any(run.a["steer_correction_rad"]):
-        notes.append(f"Fig. 13: no steering correction in this run (mode `{m.get('mode')}`: "
-                     "the steering controller is off or found nothing to correct); the "
-                     "road-wheel angle is the driver's.")
+        notes.append(
+            f"Fig. 13: no steering correction in this run (mode `{m.get('mode')}`: "
+            "the steering controller is off or found nothing to correct); the "
+            "road-wheel angle is the driver's."
+        )
     sha = m.get("parameters_sha256")
     if sha and sha != run.config.sha256():
-        notes.append("The configuration used for the figures (steering ratio, masses, scenario "
-                     "definition) is not the run's: its parameters_sha256 differs. Pass the run's "
-                     "`--set` / `--params-file` to `abgs report` to match it.")
+        notes.append(
+            "The configuration used for the figures (steering ratio, masses, scenario "
+            "definition) is not the run's: its parameters_sha256 differs. Pass the run's "
+            "`--set` / `--params-file` to `abgs report` to match it."
+        )
     return notes
 
 
@@ -163,14 +193,17 @@ def _damage_lines(run, damage) -> list[str]:
     """The top of report.md for a damaged bag: what was read, and every problem."""
     sim = float(run.t[-1]) if len(run.t) else 0.0
     first = damage.problems[0] if damage.problems else "the bag is damaged"
-    lines = [f"**Incomplete bag**: {damage.steps_read()}; {first}.", "",
-             f"Everything below comes from the {damage.steps} steps that could be read "
-             f"({sim:.3f} s simulated): the figures, and metrics computed from them. "
-             f"metrics.json's numbers describe the whole run and are not shown. "
-             f"What is wrong with the bag:", ""]
+    lines = [
+        f"**Incomplete bag**: {damage.steps_read()}; {first}.",
+        "",
+        f"Everything below comes from the {damage.steps} steps that could be read "
+        f"({sim:.3f} s simulated): the figures, and metrics computed from them. "
+        f"metrics.json's numbers describe the whole run and are not shown. "
+        f"What is wrong with the bag:",
+        "",
+    ]
     lines += [f"- {problem}" for problem in damage.problems]
     return lines + [""]
-
 
 
 def write_report(run, source: str, run_dir: Path, out: Path, say=print, damage=None) -> list[Path]:
@@ -182,8 +215,12 @@ def write_report(run, source: str, run_dir: Path, out: Path, say=print, damage=N
     report = out / "report.md"
     report.unlink(missing_ok=True)  # until the new one is complete, no report.md at all
     written = _write_figures(run, out, say)
-    lines = (_head_lines(run, source, run_dir, out, damage) + _figure_lines()
-             + _summary_lines(run.metrics) + _metrics_lines(run))
+    lines = (
+        _head_lines(run, source, run_dir, out, damage)
+        + _figure_lines()
+        + _summary_lines(run.metrics)
+        + _metrics_lines(run)
+    )
     _atomic_write(report, "\n".join(lines) + "\n")  # last: its presence means the rest is there
     written.append(report)
     return written
@@ -210,13 +247,19 @@ def _head_lines(run, source: str, run_dir: Path, out: Path, damage) -> list[str]
     damaged = damage is not None and damage.damaged
     lines = _damage_lines(run, damage) if damaged else []
     title = f"{m.get('scenario')} / {m.get('mode')} ({m.get('engine', '?')} engine)"
-    lines += [f"# abgs report: {title}", "",
-              f"Run directory: `{run_dir}` (time series from {source}, {len(run.t)} steps). "
-              f"Regenerate with `abgs report {run_dir} --out {out}`.", ""]
+    lines += [
+        f"# abgs report: {title}",
+        "",
+        f"Run directory: `{run_dir}` (time series from {source}, {len(run.t)} steps). "
+        f"Regenerate with `abgs report {run_dir} --out {out}`.",
+        "",
+    ]
     if run.scenario is not None:
         lines += [f"Scenario: {run.scenario.description}.", ""]
-    lines += [f"Configuration for the figures (steering ratio, masses, scenario): "
-              f"{run.config_source}.", ""]
+    lines += [
+        f"Configuration for the figures (steering ratio, masses, scenario): {run.config_source}.",
+        "",
+    ]
     notes = _notes(run) + (list(damage.notes) if damage is not None else [])
     if notes:
         lines += ["Notes:", ""] + [f"- {n}" for n in notes] + [""]
@@ -227,13 +270,23 @@ def _figure_lines() -> list[str]:
     """The figures section: each figure's title, what it shows, the image."""
     lines = ["## Figures", ""]
     for stem, title, what in FIGURES:
-        lines += [f"### {title}", "", f"{what[0].upper()}{what[1:]}.", "",
-                  f"![{title}]({stem}.png)", ""]
+        lines += [
+            f"### {title}",
+            "",
+            f"{what[0].upper()}{what[1:]}.",
+            "",
+            f"![{title}]({stem}.png)",
+            "",
+        ]
     return lines
 
 
-_SETTLING = ("sprung_displacement", "sprung_velocity", "unsprung_front_displacement",
-             "unsprung_front_velocity")
+_SETTLING = (
+    "sprung_displacement",
+    "sprung_velocity",
+    "unsprung_front_displacement",
+    "unsprung_front_velocity",
+)
 
 
 def _summary_lines(m: dict) -> list[str]:
@@ -246,8 +299,9 @@ def _summary_lines(m: dict) -> list[str]:
     for part in _SETTLING:
         if part in susp:
             name = part.replace("_", " ")
-            lines.append(f"| {name}: 2 % settling time | "
-                         f"{fixed(susp[part].get('settling_time_s'), 4)} | s |")
+            lines.append(
+                f"| {name}: 2 % settling time | {fixed(susp[part].get('settling_time_s'), 4)} | s |"
+            )
             if "overshoot" in susp[part]:
                 lines.append(f"| {name}: overshoot | {fixed(susp[part]['overshoot'], 4)} | - |")
     return lines
@@ -256,12 +310,20 @@ def _summary_lines(m: dict) -> list[str]:
 def _metrics_lines(run) -> list[str]:
     """Every metric, exactly, under a heading that says where the numbers come from."""
     if run.metrics_source != "metrics.json":
-        heading = [f"## All metrics (computed from the {len(run.t)} steps read; "
-                   f"not metrics.json)", ""]
+        heading = [
+            f"## All metrics (computed from the {len(run.t)} steps read; not metrics.json)",
+            "",
+        ]
     else:
         heading = ["## All metrics (exact values of metrics.json)", ""]
-    lines = ["", *heading, "Lists are per wheel in the order FL, FR, RL, RR.", "",
-             "| key | value |", "|---|---:|"]
+    lines = [
+        "",
+        *heading,
+        "Lists are per wheel in the order FL, FR, RL, RR.",
+        "",
+        "| key | value |",
+        "|---|---:|",
+    ]
     for key, value in flatten_metrics(run.metrics):
         lines.append(f"| `{key}` | {exact(value)} |")
     return lines

@@ -7,6 +7,7 @@ metrics.json), :func:`run_config` the configuration the figures are drawn with, 
 a damaged bag with nothing to report :class:`~abgs_ros.errors.RunFailed` (1); the
 rules for a damaged bag are in :mod:`.report`.
 """
+
 from __future__ import annotations
 
 import json
@@ -63,8 +64,9 @@ def load_series(run_dir: Path, config=None):
         try:
             return TimeSeries.read_csv(csv_path), "timeseries.csv"
         except (ValueError, StopIteration) as exc:
-            raise ReportError(f"{csv_path}: not a readable abgs time series "
-                              f"({exc or 'empty file'})") from None
+            raise ReportError(
+                f"{csv_path}: not a readable abgs time series ({exc or 'empty file'})"
+            ) from None
         except OSError as exc:
             raise io_error(exc, "read") from None
     if _is_bag(run_dir):
@@ -78,8 +80,11 @@ def read_run_bag(bag: Path, config, metrics: dict | None = None):
     from .bag import BagError
     from .bag_series import read_bag
 
-    fallbacks = {str(f.get("controller")) for f in (metrics or {}).get("fallbacks") or []
-                 if isinstance(f, dict)}
+    fallbacks = {
+        str(f.get("controller"))
+        for f in (metrics or {}).get("fallbacks") or []
+        if isinstance(f, dict)
+    }
     try:
         read = read_bag(bag, config, fallbacks)
     except BagError as exc:  # not a bag, or a bag of something else: bad input, one line
@@ -115,8 +120,10 @@ def _scenario_and_mode(run_dir: Path, metrics: dict | None, custom: dict) -> tup
         flat = read_parameter_file(saved)
         scenario, mode = scenario or flat.get("run.scenario"), mode or flat.get("run.mode")
     if not scenario:
-        raise ReportError(f"{run_dir}: no metrics.json, and neither the bag nor parameters.yaml "
-                          f"names the run's scenario")
+        raise ReportError(
+            f"{run_dir}: no metrics.json, and neither the bag nor parameters.yaml "
+            f"names the run's scenario"
+        )
     return str(scenario), str(mode or "?")
 
 
@@ -128,10 +135,14 @@ def computed_metrics(config, scenario: str, mode: str, series, counts: dict[str,
         metrics = compute_metrics(config, scenario, mode, "graph", series, 0.0)
     except Exception as exc:  # noqa: BLE001 - e.g. a cut before the brake onset
         t = series.arrays()["time_s"]
-        metrics = {"scenario": scenario, "mode": mode, "engine": "graph", "steps": len(t),
-                   "sim_time_s": float(t[-1]) if len(t) else 0.0,
-                   "metrics_error": f"not computable from the steps read "
-                                    f"({type(exc).__name__}: {exc})"}
+        metrics = {
+            "scenario": scenario,
+            "mode": mode,
+            "engine": "graph",
+            "steps": len(t),
+            "sim_time_s": float(t[-1]) if len(t) else 0.0,
+            "metrics_error": f"not computable from the steps read ({type(exc).__name__}: {exc})",
+        }
     metrics.update(wall_time_s=None, real_time_factor=None, messages=dict(counts))
     return metrics
 
@@ -148,8 +159,9 @@ def load(target: Path, config, label: str | None = None):
     metrics = read_metrics(run_dir, required=False)  # a killed recorder leaves none
     read = read_run_bag(bag, config, metrics)
     if read.damaged and read.steps < 2:
-        raise RunFailed(f"{target}: damaged bag, {read.steps_read()}: {first_problem(read)}; "
-                        f"nothing to report")
+        raise RunFailed(
+            f"{target}: damaged bag, {read.steps_read()}: {first_problem(read)}; nothing to report"
+        )
     if len(read.series) < 2:
         raise ReportError(f"{target}: the time series has {len(read.series)} rows; nothing to plot")
     if read.damaged or metrics is None:
@@ -204,4 +216,3 @@ def first_problem(damage) -> str:
     more = len(damage.problems) - 1
     extra = f" (and {more} more problem{'s' if more > 1 else ''})" if more > 0 else ""
     return (damage.problems[0] if damage.problems else "damaged") + extra
-

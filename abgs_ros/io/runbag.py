@@ -10,6 +10,7 @@ back with :func:`abgs_ros.io.bag_series.series_from_bag` gives the same rows.
 It exists so that tests and measurements (damaged bags, memory on a 200 s run) can
 have a realistic bag in seconds instead of a ROS graph run of minutes.
 """
+
 from __future__ import annotations
 
 import json
@@ -38,8 +39,10 @@ STEP_TOPICS = (
     ("/diagnostics/slip_target", "std_msgs/msg/Float64MultiArray"),
     ("/steering_correction", "std_msgs/msg/Float64"),
 )
-STATUS_TOPICS = (("/diagnostics/events", "std_msgs/msg/String"),
-                 ("/diagnostics/run_status", "std_msgs/msg/String"))
+STATUS_TOPICS = (
+    ("/diagnostics/events", "std_msgs/msg/String"),
+    ("/diagnostics/run_status", "std_msgs/msg/String"),
+)
 _HISTORY_DEPTH = 2000  # contract.LOCKSTEP_HISTORY_DEPTH, what the recorder offers
 
 
@@ -62,18 +65,37 @@ def step_messages(k: int, row: list[float], period_ns: int) -> list[tuple[str, b
     """The twelve per-step messages of step ``k`` whose series row is ``row``."""
     t = k * period_ns
     yaw = row[_col("yaw_rad")]
-    diag = [yaw, *row[_col("fz_n_fl"):_col("susp_zurd_mps") + 1]]
+    diag = [yaw, *row[_col("fz_n_fl") : _col("susp_zurd_mps") + 1]]
     return [
         ("/clock", cdr.encode_clock(t)),
         ("/wheel_speeds", cdr.encode_array(row[_wheels("omega_rps")])),
-        ("/vehicle/twist", cdr.encode_twist(t, "base_link",
-                                            (row[_col("vx_mps")], row[_col("vy_mps")], 0.0),
-                                            (0.0, 0.0, row[_col("yaw_rate_rps")]))),
-        ("/vehicle/pose", cdr.encode_pose(t, "odom", (row[_col("x_m")], row[_col("y_m")], 0.0),
-                                          (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)))),
-        ("/vehicle/accel", cdr.encode_twist(t, "base_link",
-                                            (row[_col("ax_mps2")], row[_col("ay_mps2")], 0.0),
-                                            (0.0, 0.0, row[_col("yaw_accel_rps2")]))),
+        (
+            "/vehicle/twist",
+            cdr.encode_twist(
+                t,
+                "base_link",
+                (row[_col("vx_mps")], row[_col("vy_mps")], 0.0),
+                (0.0, 0.0, row[_col("yaw_rate_rps")]),
+            ),
+        ),
+        (
+            "/vehicle/pose",
+            cdr.encode_pose(
+                t,
+                "odom",
+                (row[_col("x_m")], row[_col("y_m")], 0.0),
+                (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)),
+            ),
+        ),
+        (
+            "/vehicle/accel",
+            cdr.encode_twist(
+                t,
+                "base_link",
+                (row[_col("ax_mps2")], row[_col("ay_mps2")], 0.0),
+                (0.0, 0.0, row[_col("yaw_accel_rps2")]),
+            ),
+        ),
         ("/driver/brake_request", cdr.encode_array(row[_wheels("request_nm")])),
         ("/driver/steering_angle", cdr.encode_float64(row[_col("steer_driver_rad")])),
         ("/diagnostics/plant", cdr.encode_array(diag, "value")),
@@ -84,9 +106,17 @@ def step_messages(k: int, row: list[float], period_ns: int) -> list[tuple[str, b
     ]
 
 
-def write_run_bag(series: TimeSeries, directory: str | os.PathLike[str], period_s: float,
-                  scenario: str, mode: str, *, chunk_size: int = 1024 * 1024,
-                  compression: str = "zstd", metrics: dict | None = None) -> Path:
+def write_run_bag(
+    series: TimeSeries,
+    directory: str | os.PathLike[str],
+    period_s: float,
+    scenario: str,
+    mode: str,
+    *,
+    chunk_size: int = 1024 * 1024,
+    compression: str = "zstd",
+    metrics: dict | None = None,
+) -> Path:
     """Write ``series`` as the recorder's bag in ``directory`` (replacing a bag there);
     with ``metrics``, also ``metrics.json`` (written last, as the recorder does), its
     ``messages`` set to the bag's counts.  Returns the .mcap path."""
@@ -102,12 +132,17 @@ def write_run_bag(series: TimeSeries, directory: str | os.PathLike[str], period_
         data = series.columns()
         block = 4096  # rows as Python floats a block at a time: never the whole series as lists
         for start in range(0, steps, block):
-            for i, row in enumerate(np.ascontiguousarray(data[:, start:start + block].T).tolist()):
+            for i, row in enumerate(
+                np.ascontiguousarray(data[:, start : start + block].T).tolist()
+            ):
                 for topic, payload in step_messages(start + i, row, period_ns):
                     writer.write(topic, payload, (start + i) * period_ns)
         status = {"state": "finished", "steps": steps, "sim_time_s": (steps - 1) * period_s}
-        writer.write("/diagnostics/run_status", encode_string(json.dumps(status)),
-                     max(steps - 1, 0) * period_ns)
+        writer.write(
+            "/diagnostics/run_status",
+            encode_string(json.dumps(status)),
+            max(steps - 1, 0) * period_ns,
+        )
         counts = writer.message_counts()
         writer.close({"abgs_scenario": scenario, "abgs_mode": mode})
     finally:

@@ -5,6 +5,7 @@ this closed form is what the slip controller's model of its own actuator runs on
 commands it sends, and what the oracle's fastest torque rise is
 (:mod:`abgs_ros.sim.oracle`).
 """
+
 from __future__ import annotations
 
 import math

@@ -8,6 +8,7 @@ With per-axle stiffness 2 C_af and 2 C_ar (Eq. 13-16, I_zz for the paper's I_yy)
 and the steady state r_ss = V delta / (L + K_us V^2),
 K_us = m (l_r C_ar - l_f C_af) / (2 L C_af C_ar)  (Rajamani ch. 3; Gillespie ch. 6).
 """
+
 from __future__ import annotations
 
 from .params import Config
@@ -43,7 +44,12 @@ def steady_yaw_rate(speed_mps: float, delta_rad: float, wheelbase_m: float, k_us
 def lateral_matrices(mass_kg, yaw_inertia, lf, lr, c_af, c_ar, speed_mps):
     """A (2x2) and B (2x1) of Eq. 14/16 for the state (v_y, r) and input delta."""
     m, iz, v = mass_kg, yaw_inertia, speed_mps
-    a = [[-(2 * c_af + 2 * c_ar) / (m * v), (2 * c_ar * lr - 2 * c_af * lf) / (m * v) - v],
-         [(2 * c_ar * lr - 2 * c_af * lf) / (iz * v), -(2 * c_af * lf ** 2 + 2 * c_ar * lr ** 2) / (iz * v)]]
+    a = [
+        [-(2 * c_af + 2 * c_ar) / (m * v), (2 * c_ar * lr - 2 * c_af * lf) / (m * v) - v],
+        [
+            (2 * c_ar * lr - 2 * c_af * lf) / (iz * v),
+            -(2 * c_af * lf**2 + 2 * c_ar * lr**2) / (iz * v),
+        ],
+    ]
     b = [[2 * c_af / m], [2 * lf * c_af / iz]]
     return a, b

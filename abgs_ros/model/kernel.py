@@ -17,6 +17,7 @@ which hands out the indices and gives the :class:`.layout.Layout` (size, packing
 * road ``road`` (:data:`ROAD`): three surfaces (left, right, after) of :data:`SURFACE`
   (scale, C1, C2, C3, C4; offsets ``S_*``), then ``R_*`` scalars.
 """
+
 from __future__ import annotations
 
 import math
@@ -31,33 +32,33 @@ WHEELS = 4  # FL, FR, RL, RR: the order of every per-wheel block
 # state y, docs/model.md sections 4-6 (SI units); the suspension states last, so that the
 # quasi-static car integrates only y[:Z]
 _slots = Slots(globals())
-X, Y, PSI = _slots.take(3)             # odom position (m) and yaw psi (rad)
-VX, VY, R = _slots.take(3)             # base_link velocities v_x, v_y (m/s), yaw rate r (rad/s)
-OMEGA = _slots.block(WHEELS)           # wheel spin omega_i, rad/s
-TORQUE = _slots.block(WHEELS)          # applied brake torque T_b,i, N m (the actuator's state)
-AX_F, AY_F = _slots.take(2)            # lagged a_x, a_y feeding the load transfer (Eq. 25), m/s^2
-Z, ZD, TH, THD = _slots.take(4)        # half-car heave z, z' and pitch theta, theta' (nose down)
+X, Y, PSI = _slots.take(3)  # odom position (m) and yaw psi (rad)
+VX, VY, R = _slots.take(3)  # base_link velocities v_x, v_y (m/s), yaw rate r (rad/s)
+OMEGA = _slots.block(WHEELS)  # wheel spin omega_i, rad/s
+TORQUE = _slots.block(WHEELS)  # applied brake torque T_b,i, N m (the actuator's state)
+AX_F, AY_F = _slots.take(2)  # lagged a_x, a_y feeding the load transfer (Eq. 25), m/s^2
+Z, ZD, TH, THD = _slots.take(4)  # half-car heave z, z' and pitch theta, theta' (nose down)
 ZUF, ZUFD, ZUR, ZURD = _slots.take(4)  # unsprung front and rear z_u, z_u'
 STATE = _slots.layout("")
 
 # parameters p, packed by name by vehicle.VehicleModel
 _slots = Slots(globals())
-P_M, P_G, P_H = _slots.take(3)                 # mass m, gravity g, CG height h
-P_LF, P_LR, P_L, P_TW = _slots.take(4)         # l_f, l_r, wheelbase L, track t_w
-P_IZZ, P_IYY, P_IW, P_RW = _slots.take(4)      # I_zz, I_yy, wheel I_w and radius r_w
-P_MS, P_MUF, P_MUR = _slots.take(3)            # sprung, unsprung front and rear masses
-P_DRAG, P_FROLL = _slots.take(2)               # aerodynamic drag, rolling resistance
-P_KY, P_VEPS = _slots.take(2)                  # lateral force factor k_y, v_eps
-P_CAF, P_CAR = _slots.take(2)                  # cornering stiffnesses (linear lateral model)
-P_KSF, P_KSR, P_CSF, P_CSR = _slots.take(4)    # suspension springs and dampers
-P_KTF, P_KTR = _slots.take(2)                  # tyre vertical stiffnesses K_t
-P_TAU_LT, P_ROLL_F = _slots.take(2)            # load-transfer lag, front roll share
-P_TAU_B, P_RATE_B, P_TMAX = _slots.take(3)     # actuator tau_b, dT_max, T_b
-P_STATIC_F, P_STATIC_R = _slots.take(2)        # static axle loads, N
-P_MAX_SUBSTEP, P_STIFFNESS = _slots.take(2)    # the substep's bounds
+P_M, P_G, P_H = _slots.take(3)  # mass m, gravity g, CG height h
+P_LF, P_LR, P_L, P_TW = _slots.take(4)  # l_f, l_r, wheelbase L, track t_w
+P_IZZ, P_IYY, P_IW, P_RW = _slots.take(4)  # I_zz, I_yy, wheel I_w and radius r_w
+P_MS, P_MUF, P_MUR = _slots.take(3)  # sprung, unsprung front and rear masses
+P_DRAG, P_FROLL = _slots.take(2)  # aerodynamic drag, rolling resistance
+P_KY, P_VEPS = _slots.take(2)  # lateral force factor k_y, v_eps
+P_CAF, P_CAR = _slots.take(2)  # cornering stiffnesses (linear lateral model)
+P_KSF, P_KSR, P_CSF, P_CSR = _slots.take(4)  # suspension springs and dampers
+P_KTF, P_KTR = _slots.take(2)  # tyre vertical stiffnesses K_t
+P_TAU_LT, P_ROLL_F = _slots.take(2)  # load-transfer lag, front roll share
+P_TAU_B, P_RATE_B, P_TMAX = _slots.take(3)  # actuator tau_b, dT_max, T_b
+P_STATIC_F, P_STATIC_R = _slots.take(2)  # static axle loads, N
+P_MAX_SUBSTEP, P_STIFFNESS = _slots.take(2)  # the substep's bounds
 P_HEUN, P_HALF_CAR, P_LINEAR = _slots.take(3)  # switches, 1.0 or 0.0
-P_WHEEL_X = _slots.block(WHEELS)               # wheel positions x_i, m
-P_WHEEL_Y = _slots.block(WHEELS)               # y_i, m
+P_WHEEL_X = _slots.block(WHEELS)  # wheel positions x_i, m
+P_WHEEL_Y = _slots.block(WHEELS)  # y_i, m
 PARAMETERS = _slots.layout("P_")
 
 # one surface of the road: its scale and Burckhardt's C1..C4 (Eq. 26)
@@ -152,8 +153,13 @@ def derivative(y, command, steer_rad, p, road, dy, forces):
         if omega < 0.0:
             omega = 0.0
         k = surface_offset(road, i, y[X] + xi * cos_psi - yi * sin_psi)
-        scale, c1, c2, c3, c4 = (road[k + S_SCALE], road[k + S_C1], road[k + S_C2], road[k + S_C3],
-                                 road[k + S_C4])
+        scale, c1, c2, c3, c4 = (
+            road[k + S_SCALE],
+            road[k + S_C1],
+            road[k + S_C2],
+            road[k + S_C3],
+            road[k + S_C4],
+        )
         fz = fz_all[i]
         v_w = math.hypot(vwx, vwy)
         denominator = v_w if v_w > v_eps else v_eps
@@ -162,8 +168,11 @@ def derivative(y, command, steer_rad, p, road, dy, forces):
             s_abs = s_x if s_x >= 0.0 else -s_x
             if s_abs > 1.0:
                 s_abs = 1.0
-            mu = (scale * (c1 * (1.0 - math.exp(-c2 * s_abs)) - c3 * s_abs)
-                  * math.exp(-c4 * s_abs * v_w))
+            mu = (
+                scale
+                * (c1 * (1.0 - math.exp(-c2 * s_abs)) - c3 * s_abs)
+                * math.exp(-c4 * s_abs * v_w)
+            )
             fxw = -mu * fz if s_x >= 0.0 else mu * fz
             c_a = p[P_CAF] if i < 2 else p[P_CAR]
             fyw = -c_a * math.atan2(vwy, vwx if vwx > v_eps else v_eps)
@@ -175,8 +184,13 @@ def derivative(y, command, steer_rad, p, road, dy, forces):
                 gain = scale * (c1 * c2 - c3) * fz
             else:
                 sc = s if s < 1.0 else 1.0  # Eq. 26 holds on [0, 1]; full slide beyond
-                gain = (scale * (c1 * (1.0 - math.exp(-c2 * sc)) - c3 * sc)
-                        * math.exp(-c4 * sc * v_w) / s * fz)
+                gain = (
+                    scale
+                    * (c1 * (1.0 - math.exp(-c2 * sc)) - c3 * sc)
+                    * math.exp(-c4 * sc * v_w)
+                    / s
+                    * fz
+                )
             fxw = -gain * s_x
             fyw = -k_y * gain * s_y
         if i < 2:

@@ -23,6 +23,7 @@ what the rest derives from: the array's size, and its packing from values by nam
 left at zero by omission.  Adding a slot is one name in the declaration and its value
 where the array is packed; the slots after it move by themselves.
 """
+
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
@@ -82,7 +83,7 @@ class Layout:
             if isinstance(value, Sequence | np.ndarray):
                 if len(value) != size:
                     raise ValueError(f"{self.prefix}{name}: {len(value)} values for {size} slots")
-                out[offset:offset + size] = value
+                out[offset : offset + size] = value
             elif size == 1:
                 out[offset] = value
             else:
@@ -121,18 +122,23 @@ class Slots:
     def layout(self, prefix: str) -> Layout:
         """The layout of the names assigned since: each must start with ``prefix`` and hold
         the next index handed out (a name assigned twice leaves a slot without one)."""
-        names = [n for n, value in self._namespace.items()
-                 if n not in self._before and value is not self]
+        names = [
+            n for n, value in self._namespace.items() if n not in self._before and value is not self
+        ]
         fields: list[Field] = []
         offset = 0
         for name, size in zip(names, self._sizes, strict=False):
             value = self._namespace[name]
             if not name.startswith(prefix) or type(value) is not int or value != offset:
-                raise ValueError(f"layout {prefix!r}: {name} = {value!r} where the index "
-                                 f"{offset} of a {prefix}* name was due")
-            fields.append((name[len(prefix):], size))
+                raise ValueError(
+                    f"layout {prefix!r}: {name} = {value!r} where the index "
+                    f"{offset} of a {prefix}* name was due"
+                )
+            fields.append((name[len(prefix) :], size))
             offset += size
         if len(names) != len(self._sizes):
-            raise ValueError(f"layout {prefix!r}: {len(self._sizes)} slots handed out, "
-                             f"{len(names)} names bound ({names}): a name declared twice?")
+            raise ValueError(
+                f"layout {prefix!r}: {len(self._sizes)} slots handed out, "
+                f"{len(names)} names bound ({names}): a name declared twice?"
+            )
         return Layout(prefix, fields)

@@ -15,6 +15,7 @@ every number is data in config/).  The parts:
 
 Every name of those modules that the rest of the package uses is importable from here.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -44,11 +45,34 @@ from .sections import (
 )
 
 __all__ = [
-    "CONFIG_FILES", "FIXED_SPECS", "MAX_PARAMETERS", "MAX_PARAMETER_FILE_BYTES", "MODES",
-    "SCENARIO_SPECS", "SURFACE_SPECS", "Actuator", "Config", "ConfigError", "ParamSpec",
-    "Scenario", "SimSettings", "SlipControl", "SteeringControl", "SurfaceParams", "Suspension",
-    "Tyre", "Vehicle", "default_config_dir", "default_config_files", "flatten", "load_config",
-    "load_flat", "parameter_file", "parse_override", "read_parameter_file", "spec_for",
+    "CONFIG_FILES",
+    "FIXED_SPECS",
+    "MAX_PARAMETERS",
+    "MAX_PARAMETER_FILE_BYTES",
+    "MODES",
+    "SCENARIO_SPECS",
+    "SURFACE_SPECS",
+    "Actuator",
+    "Config",
+    "ConfigError",
+    "ParamSpec",
+    "Scenario",
+    "SimSettings",
+    "SlipControl",
+    "SteeringControl",
+    "SurfaceParams",
+    "Suspension",
+    "Tyre",
+    "Vehicle",
+    "default_config_dir",
+    "default_config_files",
+    "flatten",
+    "load_config",
+    "load_flat",
+    "parameter_file",
+    "parse_override",
+    "read_parameter_file",
+    "spec_for",
 ]
 
 #: a parameter file is a few kB; anything this big is a wrong path, refused before reading
@@ -103,7 +127,8 @@ class _Loader(yaml.SafeLoader):
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?$"),
-    list("-+0123456789."))
+    list("-+0123456789."),
+)
 
 
 def _yaml_load(text: str) -> Any:
@@ -122,8 +147,10 @@ def _read_text(path: Path) -> str:
         if stat.S_ISDIR(info.st_mode):
             raise ConfigError(str(path), "is a directory, not a parameter file")
         if info.st_size > limit:
-            raise ConfigError(str(path), f"{info.st_size} bytes; a parameter file may have at "
-                                         f"most {limit} bytes (1 MiB)")
+            raise ConfigError(
+                str(path),
+                f"{info.st_size} bytes; a parameter file may have at most {limit} bytes (1 MiB)",
+            )
         with open(path, "rb") as fh:
             data = fh.read(limit + 1)  # a pipe or device has no size to check
     except OSError as exc:
@@ -133,8 +160,9 @@ def _read_text(path: Path) -> str:
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ConfigError(str(path), f"not UTF-8 text (byte {exc.start}: "
-                                     f"{data[exc.start:exc.start + 1]!r})") from None
+        raise ConfigError(
+            str(path), f"not UTF-8 text (byte {exc.start}: {data[exc.start : exc.start + 1]!r})"
+        ) from None
 
 
 def read_parameter_file(path: Path) -> dict[str, Any]:
@@ -153,13 +181,15 @@ def read_parameter_file(path: Path) -> dict[str, Any]:
     if document is None:
         return {}
     if not isinstance(document, Mapping):
-        raise ConfigError(str(path),
-                          "a parameter file must map node names to {ros__parameters: ...}")
+        raise ConfigError(
+            str(path), "a parameter file must map node names to {ros__parameters: ...}"
+        )
     flat: dict[str, Any] = {}
     for node, section in document.items():
         if not isinstance(section, Mapping) or "ros__parameters" not in section:
-            raise ConfigError(f"{path}:{node}",
-                              "expected a 'ros__parameters' mapping under each node name")
+            raise ConfigError(
+                f"{path}:{node}", "expected a 'ros__parameters' mapping under each node name"
+            )
         params = section["ros__parameters"]
         if not isinstance(params, Mapping):
             raise ConfigError(f"{path}:{node}.ros__parameters", "expected a mapping")
@@ -187,8 +217,9 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, value
 
 
-def spec_for(key: str, surfaces: Iterable[str] = (),
-             scenarios: Iterable[str] = ()) -> ParamSpec | None:
+def spec_for(
+    key: str, surfaces: Iterable[str] = (), scenarios: Iterable[str] = ()
+) -> ParamSpec | None:
     """The spec of a dotted key (fixed, ``surfaces.NAME.x`` or ``scenarios.NAME.x``)."""
     for spec in FIXED_SPECS:
         if spec.key == key:
@@ -202,8 +233,9 @@ def spec_for(key: str, surfaces: Iterable[str] = (),
     return None
 
 
-def load_flat(files: Iterable[Path] | None = None,
-              overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+def load_flat(
+    files: Iterable[Path] | None = None, overrides: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
     """config/*.yaml, then each of ``files`` on top (later files win), then ``overrides``."""
     flat: dict[str, Any] = {}
     for path in [*default_config_files(), *(files or [])]:
@@ -215,8 +247,11 @@ def load_flat(files: Iterable[Path] | None = None,
     return flat
 
 
-def load_config(files: Iterable[Path] | None = None, overrides: Mapping[str, Any] | None = None,
-                flat: Mapping[str, Any] | None = None) -> Config:
+def load_config(
+    files: Iterable[Path] | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    flat: Mapping[str, Any] | None = None,
+) -> Config:
     """Load, merge and validate.  Raises ConfigError on the first problem."""
     if flat is None:
         flat = load_flat(files, overrides)
@@ -226,12 +261,17 @@ def load_config(files: Iterable[Path] | None = None, overrides: Mapping[str, Any
     scenarios = _table(checked, Scenario, "scenarios", _names(checked, "scenarios"))
     _check_scenario_surfaces(scenarios, surfaces, surface_names)
     config = Config(
-        vehicle=_section(checked, Vehicle, "vehicle"), tyre=_section(checked, Tyre, "tyre"),
+        vehicle=_section(checked, Vehicle, "vehicle"),
+        tyre=_section(checked, Tyre, "tyre"),
         suspension=_section(checked, Suspension, "suspension"),
         actuator=_section(checked, Actuator, "actuator"),
-        sim=_section(checked, SimSettings, "sim"), slip=_section(checked, SlipControl, "slip"),
-        steering=_section(checked, SteeringControl, "steering"), surfaces=surfaces,
-        scenarios=scenarios, flat=checked)
+        sim=_section(checked, SimSettings, "sim"),
+        slip=_section(checked, SlipControl, "slip"),
+        steering=_section(checked, SteeringControl, "steering"),
+        surfaces=surfaces,
+        scenarios=scenarios,
+        flat=checked,
+    )
     _check_consistency(config)
     return config
 
@@ -253,8 +293,9 @@ def _checked(flat: Mapping[str, Any]) -> dict[str, Any]:
 
 def _names(checked: Mapping[str, Any], table: str) -> list[str]:
     """The NAMEs of ``TABLE.NAME.x`` keys, sorted."""
-    return sorted({k.split(".")[1] for k in checked
-                   if k.startswith(f"{table}.") and k.count(".") == 2})
+    return sorted(
+        {k.split(".")[1] for k in checked if k.startswith(f"{table}.") and k.count(".") == 2}
+    )
 
 
 def _section(checked: Mapping[str, Any], cls, prefix: str):
@@ -284,9 +325,11 @@ def _table(checked: Mapping[str, Any], cls, prefix: str, names: Iterable[str]) -
     return items
 
 
-def _check_scenario_surfaces(scenarios: Mapping[str, Scenario],
-                             surfaces: Mapping[str, SurfaceParams],
-                             surface_names: list[str]) -> None:
+def _check_scenario_surfaces(
+    scenarios: Mapping[str, Scenario],
+    surfaces: Mapping[str, SurfaceParams],
+    surface_names: list[str],
+) -> None:
     """Every surface a scenario names exists (``surface_after`` may be '', none)."""
     for sc in scenarios.values():
         for which in ("surface_left", "surface_right", "surface_after"):
@@ -294,8 +337,10 @@ def _check_scenario_surfaces(scenarios: Mapping[str, Scenario],
             if which == "surface_after" and name == "":
                 continue
             if name not in surfaces:
-                raise ConfigError(f"scenarios.{sc.name}.{which}",
-                                  f"unknown surface {name!r}; allowed: {', '.join(surface_names)}")
+                raise ConfigError(
+                    f"scenarios.{sc.name}.{which}",
+                    f"unknown surface {name!r}; allowed: {', '.join(surface_names)}",
+                )
 
 
 def _check_consistency(config: Config) -> None:
@@ -308,9 +353,11 @@ def _check_consistency(config: Config) -> None:
     for sc in config.scenarios.values():
         # braking that starts when the run is over has nothing to measure
         if sc.brakes and sc.brake_onset_s >= sc.duration_s:
-            raise ConfigError(f"scenarios.{sc.name}.brake_onset_s",
-                              f"{sc.brake_onset_s:g} s; allowed: before the scenario's "
-                              f"duration_s ({sc.duration_s:g} s)")
+            raise ConfigError(
+                f"scenarios.{sc.name}.brake_onset_s",
+                f"{sc.brake_onset_s:g} s; allowed: before the scenario's "
+                f"duration_s ({sc.duration_s:g} s)",
+            )
 
 
 def parameter_file(config: Config, run: Mapping[str, Any]) -> dict:

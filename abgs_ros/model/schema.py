@@ -7,6 +7,7 @@ suspension, actuator, simulation, surfaces, scenarios) and :mod:`.schema_control
 (docs/model.md section 1: every number is data in config/); :mod:`.params` loads the
 files and checks every value against its spec.
 """
+
 from __future__ import annotations
 
 import math
@@ -32,7 +33,7 @@ class ConfigError(BadInput, ValueError):
 def _shown(value: Any, limit: int = 60) -> str:
     """repr() of a refused value, cut so that a pasted blob does not flood the line."""
     text = repr(value)
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _as_number(text: str) -> int | float | None:
@@ -43,8 +44,9 @@ def _as_number(text: str) -> int | float | None:
             return parse(text)
         except ValueError:
             pass
-    return {".inf": math.inf, "+.inf": math.inf, "-.inf": -math.inf,
-            ".nan": math.nan}.get(text.lower())
+    return {".inf": math.inf, "+.inf": math.inf, "-.inf": -math.inf, ".nan": math.nan}.get(
+        text.lower()
+    )
 
 
 def _finite_float(value: int) -> float | None:
@@ -104,15 +106,18 @@ class ParamSpec:
             if as_float is None:  # an integer beyond any float is out of every range
                 raise bad
             if not math.isfinite(as_float):
-                raise ConfigError(self.key, f"got {_shown(value)}, not a finite number; "
-                                            f"allowed: {self.allowed()}{unit}")
+                raise ConfigError(
+                    self.key,
+                    f"got {_shown(value)}, not a finite number; allowed: {self.allowed()}{unit}",
+                )
             if self.kind == "int":
                 if not as_float.is_integer():
                     raise bad
                 as_float = int(as_float)
             number = as_float
         if self.minimum is not None and (
-                number < self.minimum or (self.exclusive_minimum and number == self.minimum)):
+            number < self.minimum or (self.exclusive_minimum and number == self.minimum)
+        ):
             raise bad
         if self.maximum is not None and number > self.maximum:
             raise bad

@@ -4,6 +4,7 @@ estimator and tuning bench (``slip.*``), and the steering correction (``steering
 Every entry is a :class:`~.schema.ParamSpec` (type, range, unit, description); the values
 are in ``config/controllers.yaml``.  The plant's parameters are in :mod:`.schema_plant`.
 """
+
 from __future__ import annotations
 
 from .schema import ParamSpec, positive, real, string

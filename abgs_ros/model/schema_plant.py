@@ -6,6 +6,7 @@ are in ``config/vehicle.yaml``, ``config/surfaces.yaml`` and ``config/scenarios.
 The ranges are physical plausibility bounds, wide enough for any car.  The controllers'
 parameters are in :mod:`.schema_control`.
 """
+
 from __future__ import annotations
 
 from .schema import ParamSpec, positive, real, string

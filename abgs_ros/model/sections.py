@@ -7,6 +7,7 @@ A field's name is its key's last part (``Vehicle.mass_kg`` is ``vehicle.mass_kg`
 new parameter needs a spec (:mod:`.schema_plant`, :mod:`.schema_control`), a field here
 and a value in ``config/*.yaml``.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -217,6 +218,8 @@ class Config:
 
     def scenario(self, name: str) -> Scenario:
         if name not in self.scenarios:
-            raise ConfigError("scenario", f"unknown scenario {name!r}; allowed: "
-                              + ", ".join(sorted(self.scenarios)))
+            raise ConfigError(
+                "scenario",
+                f"unknown scenario {name!r}; allowed: " + ", ".join(sorted(self.scenarios)),
+            )
         return self.scenarios[name]

@@ -18,6 +18,7 @@ innermost loop of the simulation; this module holds the curve itself, its peak a
 its slope, which the controllers' fitted curves and the oracle use too.
 test/test_tyre.py checks the plant's own forces against this curve.
 """
+
 from __future__ import annotations
 
 import math
@@ -39,7 +40,7 @@ class Surface:
     scale: float = 1.0
 
     @classmethod
-    def from_params(cls, p: SurfaceParams) -> "Surface":
+    def from_params(cls, p: SurfaceParams) -> Surface:
         raw = cls(p.name, p.c1, p.c2, p.c3, p.c4, 1.0)
         scale = p.scale_to_peak / raw.peak(0.0)[1] if p.scale_to_peak > 0 else 1.0
         return cls(p.name, p.c1, p.c2, p.c3, p.c4, scale)

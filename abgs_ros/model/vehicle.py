@@ -40,6 +40,7 @@ spin eigenvalue r_w^2 F_z k (C1 C2 - C3) / (I_w max(v_w, v_eps)): both methods a
 stable for h |lambda| <= 2.  Halving the step moves the straight_dry stopping
 distance by about 1e-6 (relative), see test/test_accuracy.py.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -78,7 +79,6 @@ from .tyre import Surface
 WHEELS = ("FL", "FR", "RL", "RR")
 
 
-
 @dataclass(frozen=True)
 class Road:
     """What is under each wheel: surfaces left/right, an optional change at X, a step bump."""
@@ -96,8 +96,14 @@ class Road:
             return Surface.from_params(config.surfaces[name])
 
         after = surface(scenario.surface_after) if scenario.surface_after else None
-        return cls(surface(scenario.surface_left), surface(scenario.surface_right), after,
-                   scenario.surface_change_x_m, scenario.bump_height_m, scenario.bump_position_m)
+        return cls(
+            surface(scenario.surface_left),
+            surface(scenario.surface_right),
+            after,
+            scenario.surface_change_x_m,
+            scenario.bump_height_m,
+            scenario.bump_position_m,
+        )
 
     @cached_property
     def max_slope(self) -> float:
@@ -106,18 +112,26 @@ class Road:
 
     def as_array(self) -> np.ndarray:
         """The kernel's road layout (:data:`.kernel.ROAD`)."""
+
         def surface(s: Surface | None) -> np.ndarray:
             if s is None:  # no change of surface: never read
                 return np.zeros(kernel.SURFACE.size)
-            return kernel.SURFACE.pack({"SCALE": s.scale, "C1": s.c1, "C2": s.c2, "C3": s.c3,
-                                        "C4": s.c4})
+            return kernel.SURFACE.pack(
+                {"SCALE": s.scale, "C1": s.c1, "C2": s.c2, "C3": s.c3, "C4": s.c4}
+            )
 
-        return kernel.ROAD.pack({
-            "LEFT": surface(self.left), "RIGHT": surface(self.right), "AFTER": surface(self.after),
-            "HAS_AFTER": 1.0 if self.after is not None else 0.0, "CHANGE_X": self.change_x_m,
-            "BUMP_HEIGHT": self.bump_height_m, "BUMP_X": self.bump_position_m,
-            "MAX_SLOPE": self.max_slope,
-        })
+        return kernel.ROAD.pack(
+            {
+                "LEFT": surface(self.left),
+                "RIGHT": surface(self.right),
+                "AFTER": surface(self.after),
+                "HAS_AFTER": 1.0 if self.after is not None else 0.0,
+                "CHANGE_X": self.change_x_m,
+                "BUMP_HEIGHT": self.bump_height_m,
+                "BUMP_X": self.bump_position_m,
+                "MAX_SLOPE": self.max_slope,
+            }
+        )
 
     def surface_at(self, wheel: int, x_m: float) -> Surface:
         if self.after is not None and x_m >= self.change_x_m:
@@ -130,26 +144,47 @@ def plant_parameters(config: Config, half_car: bool) -> dict:
     v, t, s, a = config.vehicle, config.tyre, config.suspension, config.actuator
     positions = v.wheel_positions()
     return {
-        "M": v.mass_kg, "G": v.gravity_mps2, "H": v.cg_height_m,
-        "LF": v.cg_to_front_axle_m, "LR": v.cg_to_rear_axle_m, "L": v.wheelbase_m,
-        "TW": v.track_width_m, "IZZ": v.yaw_inertia_kgm2, "IYY": v.pitch_inertia_kgm2,
-        "IW": v.wheel_inertia_kgm2, "RW": v.wheel_radius_m, "MS": v.sprung_mass_kg,
-        "MUF": v.unsprung_mass_front_kg, "MUR": v.unsprung_mass_rear_kg,
-        "DRAG": v.drag_coefficient_ns2pm2, "FROLL": v.rolling_resistance,
-        "KY": t.lateral_force_factor, "VEPS": t.min_slip_speed_mps,
-        "CAF": t.cornering_stiffness_front_npr, "CAR": t.cornering_stiffness_rear_npr,
-        "KSF": s.stiffness_front_npm, "KSR": s.stiffness_rear_npm,
-        "CSF": s.damping_front_nspm, "CSR": s.damping_rear_nspm,
-        "KTF": s.tyre_stiffness_front_npm, "KTR": s.tyre_stiffness_rear_npm,
-        "TAU_LT": s.load_transfer_filter_s, "ROLL_F": s.front_roll_share,
-        "TAU_B": a.time_constant_s, "RATE_B": a.rate_limit_nmps, "TMAX": a.max_torque_nm,
+        "M": v.mass_kg,
+        "G": v.gravity_mps2,
+        "H": v.cg_height_m,
+        "LF": v.cg_to_front_axle_m,
+        "LR": v.cg_to_rear_axle_m,
+        "L": v.wheelbase_m,
+        "TW": v.track_width_m,
+        "IZZ": v.yaw_inertia_kgm2,
+        "IYY": v.pitch_inertia_kgm2,
+        "IW": v.wheel_inertia_kgm2,
+        "RW": v.wheel_radius_m,
+        "MS": v.sprung_mass_kg,
+        "MUF": v.unsprung_mass_front_kg,
+        "MUR": v.unsprung_mass_rear_kg,
+        "DRAG": v.drag_coefficient_ns2pm2,
+        "FROLL": v.rolling_resistance,
+        "KY": t.lateral_force_factor,
+        "VEPS": t.min_slip_speed_mps,
+        "CAF": t.cornering_stiffness_front_npr,
+        "CAR": t.cornering_stiffness_rear_npr,
+        "KSF": s.stiffness_front_npm,
+        "KSR": s.stiffness_rear_npm,
+        "CSF": s.damping_front_nspm,
+        "CSR": s.damping_rear_nspm,
+        "KTF": s.tyre_stiffness_front_npm,
+        "KTR": s.tyre_stiffness_rear_npm,
+        "TAU_LT": s.load_transfer_filter_s,
+        "ROLL_F": s.front_roll_share,
+        "TAU_B": a.time_constant_s,
+        "RATE_B": a.rate_limit_nmps,
+        "TMAX": a.max_torque_nm,
         # static axle loads m g l_r / L and m g l_f / L (Eq. 25 at a_x = 0)
         "STATIC_F": v.mass_kg * v.gravity_mps2 * v.cg_to_rear_axle_m / v.wheelbase_m,
         "STATIC_R": v.mass_kg * v.gravity_mps2 * v.cg_to_front_axle_m / v.wheelbase_m,
-        "MAX_SUBSTEP": config.sim.max_substep_s, "STIFFNESS": config.sim.stiffness_step_factor,
-        "HEUN": float(config.sim.integrator == "heun"), "HALF_CAR": float(half_car),
+        "MAX_SUBSTEP": config.sim.max_substep_s,
+        "STIFFNESS": config.sim.stiffness_step_factor,
+        "HEUN": float(config.sim.integrator == "heun"),
+        "HALF_CAR": float(half_car),
         "LINEAR": float(t.lateral_model == "linear"),
-        "WHEEL_X": [xi for xi, _ in positions], "WHEEL_Y": [yi for _, yi in positions],
+        "WHEEL_X": [xi for xi, _ in positions],
+        "WHEEL_Y": [yi for _, yi in positions],
     }
 
 
@@ -174,22 +209,34 @@ class VehicleModel:
     # ------------------------------------------------------------------ loads
     def normal_loads(self, y: Sequence[float]) -> tuple[float, float, float, float]:
         """F_z of FL, FR, RL, RR (N), never negative (a lifted wheel carries nothing)."""
-        kernel.normal_loads(np.asarray(y, dtype=np.float64), self.parameters, self.road_array,
-                            self._loads)
+        kernel.normal_loads(
+            np.asarray(y, dtype=np.float64), self.parameters, self.road_array, self._loads
+        )
         fl, fr, rl, rr = self._loads.tolist()
         return fl, fr, rl, rr
 
     # ------------------------------------------------------------- derivative
-    def derivative(self, y: Sequence[float], brake_command_nm: Sequence[float], steer_rad: float,
-                   out_forces: list | None = None) -> list[float]:
+    def derivative(
+        self,
+        y: Sequence[float],
+        brake_command_nm: Sequence[float],
+        steer_rad: float,
+        out_forces: list | None = None,
+    ) -> list[float]:
         """dy/dt.  ``brake_command_nm`` is already saturated to [0, T_b]; ``steer_rad`` is the
         front road-wheel angle delta = delta_driver + delta_correction.  If ``out_forces`` is
         a list, the wheel-frame (F_x, F_y) of each tyre and the body (a_x, a_y) are appended."""
         dy = np.empty(STATE_SIZE)
         forces = np.empty((kernel.FORCE_ROWS, 2))
-        kernel.derivative(np.asarray(y, dtype=np.float64),
-                          np.asarray(brake_command_nm, dtype=np.float64), float(steer_rad),
-                          self.parameters, self.road_array, dy, forces)
+        kernel.derivative(
+            np.asarray(y, dtype=np.float64),
+            np.asarray(brake_command_nm, dtype=np.float64),
+            float(steer_rad),
+            self.parameters,
+            self.road_array,
+            dy,
+            forces,
+        )
         if out_forces is not None:
             out_forces.extend(tuple(row) for row in forces.tolist())
         return dy.tolist()
@@ -197,20 +244,35 @@ class VehicleModel:
     # ------------------------------------------------------------- integrate
     def substeps(self, y: Sequence[float], period_s: float) -> int:
         """How many substeps ``period_s`` needs at this state for stable wheel spin."""
-        return int(kernel.substeps(np.asarray(y, dtype=np.float64), period_s, self.parameters,
-                                   self.road_array))
+        return int(
+            kernel.substeps(
+                np.asarray(y, dtype=np.float64), period_s, self.parameters, self.road_array
+            )
+        )
 
-    def advance(self, y: Sequence[float], brake_command_nm: Sequence[float], steer_rad: float,
-                period_s: float) -> list[float]:
+    def advance(
+        self,
+        y: Sequence[float],
+        brake_command_nm: Sequence[float],
+        steer_rad: float,
+        period_s: float,
+    ) -> list[float]:
         """Integrate from t to t + period_s with the inputs held (zero-order hold)."""
         t_max = self.t_max
         command = np.array([min(max(float(c), 0.0), t_max) for c in brake_command_nm])
-        return kernel.advance(np.asarray(y, dtype=np.float64), command, float(steer_rad), period_s,
-                              self.parameters, self.road_array).tolist()
+        return kernel.advance(
+            np.asarray(y, dtype=np.float64),
+            command,
+            float(steer_rad),
+            period_s,
+            self.parameters,
+            self.road_array,
+        ).tolist()
 
     # --------------------------------------------------------------- helpers
-    def initial_state(self, speed_mps: float, lateral_mps: float = 0.0,
-                      yaw_rate_rps: float = 0.0) -> list[float]:
+    def initial_state(
+        self, speed_mps: float, lateral_mps: float = 0.0, yaw_rate_rps: float = 0.0
+    ) -> list[float]:
         """Rolling freely at the given body velocities, loads and suspension at equilibrium."""
         y = [0.0] * STATE_SIZE
         y[VX], y[VY], y[R] = speed_mps, lateral_mps, yaw_rate_rps
@@ -221,6 +283,7 @@ class VehicleModel:
 
     def true_slip(self, y: Sequence[float], steer_rad: float) -> list[float]:
         """Longitudinal slip s_x of each wheel (the physics' own value, for diagnostics)."""
-        kernel.true_slip(np.asarray(y, dtype=np.float64), float(steer_rad), self.parameters,
-                         self._slip)
+        kernel.true_slip(
+            np.asarray(y, dtype=np.float64), float(steer_rad), self.parameters, self._slip
+        )
         return self._slip.tolist()

@@ -5,11 +5,12 @@ same lags as the node graph): per control step k the plant's sensors at t_k go t
 both controllers (the steering controller reading the slip controller's outputs of
 step k - 1), and both commands back to the plant, which integrates to t_(k+1).
 """
+
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from ..control.slip import SlipController
 from ..control.steering import SteeringController
@@ -26,15 +27,18 @@ class Controllers:
     steering: SteeringController
 
 
-def make_controllers(config: Config, scenario_name: str, mode: str, understeer_gradient: float) -> Controllers:
+def make_controllers(
+    config: Config, scenario_name: str, mode: str, understeer_gradient: float
+) -> Controllers:
     """The two controllers of a run; the slip controller is told the surface only when
     ``slip.target_mode`` is ``surface_peak`` (the left surface at the start)."""
     scenario = config.scenario(scenario_name)
     surface = None
     if config.slip.target_mode == "surface_peak":
         surface = Surface.from_params(config.surfaces[scenario.surface_left])
-    return Controllers(SlipController(config, mode, surface),
-                       SteeringController(config, mode, understeer_gradient))
+    return Controllers(
+        SlipController(config, mode, surface), SteeringController(config, mode, understeer_gradient)
+    )
 
 
 @dataclass
@@ -44,8 +48,12 @@ class RunResult:
     fallbacks: list
 
 
-def run_inprocess(config: Config, scenario_name: str, mode: str,
-                  progress: Callable[[float, float], None] | None = None) -> RunResult:
+def run_inprocess(
+    config: Config,
+    scenario_name: str,
+    mode: str,
+    progress: Callable[[float, float], None] | None = None,
+) -> RunResult:
     """Simulate one scenario in one mode; returns the recorded time series."""
     plant = PlantSession(config, scenario_name)
     ctl = make_controllers(config, scenario_name, mode, plant.driver.understeer_gradient)
@@ -61,8 +69,13 @@ def run_inprocess(config: Config, scenario_name: str, mode: str,
         for stepper in stages:
             values.run(stepper)
         now = values.current
-        series.append(sensors, now[sched.WHEEL_SLIP], now[sched.BRAKE_TORQUE],
-                      now[sched.STEERING_CORRECTION], now[sched.SLIP_TARGET])
+        series.append(
+            sensors,
+            now[sched.WHEEL_SLIP],
+            now[sched.BRAKE_TORQUE],
+            now[sched.STEERING_CORRECTION],
+            now[sched.SLIP_TARGET],
+        )
         if plant.finished:
             break
         plant.advance(*(now[i.topic] for i in sched.ACT.inputs))

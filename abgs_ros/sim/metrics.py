@@ -9,6 +9,7 @@ along the distance actually travelled; the metric is the largest distance of the
 from that path up to the stop.  Lane deviation is measured against the initial
 line or circle instead.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,7 +28,7 @@ def _distance_to_polyline(points: np.ndarray, line: np.ndarray, window: int = 20
     n = len(line)
     for i, p in enumerate(points):
         lo, hi = max(0, i - window), min(n - 1, i + window)
-        a, b = line[lo:hi], line[lo + 1:hi + 1]
+        a, b = line[lo:hi], line[lo + 1 : hi + 1]
         if len(a) == 0:
             out[i] = float(np.hypot(*(p - line[min(i, n - 1)])))
             continue
@@ -39,7 +40,9 @@ def _distance_to_polyline(points: np.ndarray, line: np.ndarray, window: int = 20
     return out
 
 
-def _settling(time: np.ndarray, signal: np.ndarray, start: float, final: float, band: float) -> float:
+def _settling(
+    time: np.ndarray, signal: np.ndarray, start: float, final: float, band: float
+) -> float:
     """Time after ``start`` from which |signal - final| stays within ``band``."""
     outside = np.nonzero((time >= start) & (np.abs(signal - final) > band))[0]
     if len(outside) == 0:
@@ -47,7 +50,9 @@ def _settling(time: np.ndarray, signal: np.ndarray, start: float, final: float, 
     return float(time[min(outside[-1] + 1, len(time) - 1)] - start)
 
 
-def intended_path(a: dict, onset: int, wheelbase_m: float, k_us: float) -> tuple[np.ndarray, np.ndarray]:
+def intended_path(
+    a: dict, onset: int, wheelbase_m: float, k_us: float
+) -> tuple[np.ndarray, np.ndarray]:
     """The driver's intended path from brake onset: (points (n, 2), heading (n,)).
 
     Starts at the onset pose with the course angle yaw + sideslip there and follows
@@ -57,15 +62,21 @@ def intended_path(a: dict, onset: int, wheelbase_m: float, k_us: float) -> tuple
     speed = np.hypot(a["vx_mps"], a["vy_mps"])[onset:]
     ds = np.hypot(*np.diff(xy, axis=0).T)
     course0 = a["yaw_rad"][onset] + math.atan2(a["vy_mps"][onset], a["vx_mps"][onset])
-    kappa = a["steer_driver_rad"][onset:] / (wheelbase_m + k_us * speed ** 2)
+    kappa = a["steer_driver_rad"][onset:] / (wheelbase_m + k_us * speed**2)
     heading = course0 + np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * ds)])
     mid = 0.5 * (heading[1:] + heading[:-1])
     steps = np.stack([np.cos(mid) * ds, np.sin(mid) * ds], axis=1)
     return xy[0] + np.concatenate([[[0.0, 0.0]], np.cumsum(steps, axis=0)]), heading
 
 
-def compute_metrics(config: Config, scenario_name: str, mode: str, engine: str,
-                    series: TimeSeries, wall_time_s: float) -> dict:
+def compute_metrics(
+    config: Config,
+    scenario_name: str,
+    mode: str,
+    engine: str,
+    series: TimeSeries,
+    wall_time_s: float,
+) -> dict:
     """The metrics of one run, as metrics.json holds them (keys in this order): the stop,
     the path and yaw against the driver's intent, the ideal and oracle limits, slip and
     torque, the suspension's response to a road step, and the run's size and speed."""
@@ -91,22 +102,30 @@ def compute_metrics(config: Config, scenario_name: str, mode: str, engine: str,
         metrics.update(_limit_metrics(config, sc, a, onset, stop))
         metrics.update(_slip_metrics(config, sc, series, a, onset))
     else:
-        metrics.update(stopped=False, stopping_distance_m=None, stopping_time_s=None,
-                       mean_decel_mps2=None, braking_efficiency=None)
+        metrics.update(
+            stopped=False,
+            stopping_distance_m=None,
+            stopping_time_s=None,
+            mean_decel_mps2=None,
+            braking_efficiency=None,
+        )
 
     if sc.bump_height_m != 0.0:
         metrics["suspension"] = _suspension_metrics(config, sc, a)
-    metrics.update(steps=steps, sim_time_s=sim_time, wall_time_s=wall_time_s,
-                   real_time_factor=(sim_time / wall_time_s) if wall_time_s > 0 else None,
-                   parameters_sha256=config.sha256(),
-                   understeer_gradient_s2pm=k_us,
-                   driver_steering_angle_rad=driver.steering_angle_rad)
+    metrics.update(
+        steps=steps,
+        sim_time_s=sim_time,
+        wall_time_s=wall_time_s,
+        real_time_factor=(sim_time / wall_time_s) if wall_time_s > 0 else None,
+        parameters_sha256=config.sha256(),
+        understeer_gradient_s2pm=k_us,
+        driver_steering_angle_rad=driver.steering_angle_rad,
+    )
     return metrics
 
 
 # the steps of compute_metrics after brake onset, each giving its keys in metrics.json order
-def _stop_metrics(config: Config, a: dict, speed: np.ndarray, xy: np.ndarray,
-                  onset: int) -> dict:
+def _stop_metrics(config: Config, a: dict, speed: np.ndarray, xy: np.ndarray, onset: int) -> dict:
     """Whether the car stopped, and the distance and time from brake onset to the stop."""
     t = a["time_s"]
     stopped = speed[-1] < config.sim.stop_speed_mps
@@ -119,11 +138,11 @@ def _stop_metrics(config: Config, a: dict, speed: np.ndarray, xy: np.ndarray,
         stopped=bool(stopped),
         stopping_distance_m=distance if stopped else None,
         stopping_time_s=stop_time if stopped else None,
-        mean_decel_mps2=(v_onset / stop_time) if stopped and stop_time > 0 else None)
+        mean_decel_mps2=(v_onset / stop_time) if stopped and stop_time > 0 else None,
+    )
 
 
-def _path_metrics(sc, a: dict, xy: np.ndarray, onset: int, wheelbase: float,
-                  k_us: float) -> dict:
+def _path_metrics(sc, a: dict, xy: np.ndarray, onset: int, wheelbase: float, k_us: float) -> dict:
     """Path deviation and heading against the intended path; lane deviation against the
     initial line (straight scenarios) or circle (turns)."""
     path, heading = intended_path(a, onset, wheelbase, k_us)
@@ -133,7 +152,7 @@ def _path_metrics(sc, a: dict, xy: np.ndarray, onset: int, wheelbase: float,
     yaw0 = a["yaw_rad"][onset]
     intended_yaw = yaw0 + (heading - heading[0])
     heading_error = np.degrees(np.abs(a["yaw_rad"][onset:] - intended_yaw))
-    out["heading_change_deg"] = float(heading_error[-1])   # at the stop
+    out["heading_change_deg"] = float(heading_error[-1])  # at the stop
     out["max_heading_error_deg"] = float(heading_error.max())  # on the way
     if sc.straight:
         line_dir = np.array([math.cos(course0), math.sin(course0)])
@@ -146,17 +165,18 @@ def _path_metrics(sc, a: dict, xy: np.ndarray, onset: int, wheelbase: float,
     return out
 
 
-def _yaw_metrics(a: dict, speed: np.ndarray, onset: int, wheelbase: float,
-                 k_us: float) -> dict:
+def _yaw_metrics(a: dict, speed: np.ndarray, onset: int, wheelbase: float, k_us: float) -> dict:
     """The largest yaw-rate error (against v delta_driver / (L + K_us v^2)) and the largest
     sideslip, while the car moves faster than 1 m/s."""
     moving = speed[onset:] > 1.0
     v = speed[onset:]
-    r_ref = v * a["steer_driver_rad"][onset:] / (wheelbase + k_us * v ** 2)
+    r_ref = v * a["steer_driver_rad"][onset:] / (wheelbase + k_us * v**2)
     yaw_err = np.abs(a["yaw_rate_rps"][onset:] - r_ref)[moving]
     beta = np.abs(np.arctan2(a["vy_mps"][onset:], a["vx_mps"][onset:]))[moving]
-    return {"max_yaw_rate_error_dps": float(np.degrees(yaw_err.max())) if yaw_err.size else 0.0,
-            "max_sideslip_deg": float(np.degrees(beta.max())) if beta.size else 0.0}
+    return {
+        "max_yaw_rate_error_dps": float(np.degrees(yaw_err.max())) if yaw_err.size else 0.0,
+        "max_sideslip_deg": float(np.degrees(beta.max())) if beta.size else 0.0,
+    }
 
 
 def _limit_metrics(config: Config, sc, a: dict, onset: int, stop: dict) -> dict:
@@ -167,9 +187,13 @@ def _limit_metrics(config: Config, sc, a: dict, onset: int, stop: dict) -> dict:
     efficiency = None
     if stop["stopped"]:
         efficiency = oracle.distance_m / stop["stopping_distance_m"]
-    return dict(ideal_stopping_distance_m=ideal.distance_m, ideal_stopping_time_s=ideal.time_s,
-                oracle_stopping_distance_m=oracle.distance_m,
-                oracle_stopping_time_s=oracle.time_s, braking_efficiency=efficiency)
+    return dict(
+        ideal_stopping_distance_m=ideal.distance_m,
+        ideal_stopping_time_s=ideal.time_s,
+        oracle_stopping_distance_m=oracle.distance_m,
+        oracle_stopping_time_s=oracle.time_s,
+        braking_efficiency=efficiency,
+    )
 
 
 def _slip_metrics(config: Config, sc, series: TimeSeries, a: dict, onset: int) -> dict:
@@ -183,7 +207,7 @@ def _slip_metrics(config: Config, sc, series: TimeSeries, a: dict, onset: int) -
     out: dict = {}
     if window.any():
         err = slip[window] - target[window]
-        out["slip_rms_error"] = [float(v) for v in np.sqrt(np.mean(err ** 2, axis=0))]
+        out["slip_rms_error"] = [float(v) for v in np.sqrt(np.mean(err**2, axis=0))]
     else:
         out["slip_rms_error"] = [None] * 4
     out["max_slip"] = [float(v) for v in slip.max(axis=0)]
@@ -202,13 +226,21 @@ def _suspension_metrics(config: Config, sc, a) -> dict:
     hit = (sc.bump_position_m - v.cg_to_front_axle_m) / sc.initial_speed_mps
     step = sc.bump_height_m
     out = {"bump_time_s": hit}
-    for name, col, final in (("sprung_displacement", "susp_z_m", step),
-                             ("unsprung_front_displacement", "susp_zuf_m", step)):
+    for name, col, final in (
+        ("sprung_displacement", "susp_z_m", step),
+        ("unsprung_front_displacement", "susp_zuf_m", step),
+    ):
         sig = a[col]
         peak = float(sig[t >= hit].max()) if (t >= hit).any() else 0.0
-        out[name] = {"settling_time_s": _settling(t, sig, hit, final, 0.02 * abs(step)),
-                     "overshoot": (peak - final) / final, "peak_m": peak}
-    for name, col in (("sprung_velocity", "susp_zd_mps"), ("unsprung_front_velocity", "susp_zufd_mps")):
+        out[name] = {
+            "settling_time_s": _settling(t, sig, hit, final, 0.02 * abs(step)),
+            "overshoot": (peak - final) / final,
+            "peak_m": peak,
+        }
+    for name, col in (
+        ("sprung_velocity", "susp_zd_mps"),
+        ("unsprung_front_velocity", "susp_zufd_mps"),
+    ):
         sig = a[col]
         peak = float(np.abs(sig[t >= hit]).max()) if (t >= hit).any() else 0.0
         out[name] = {"settling_time_s": _settling(t, sig, hit, 0.0, 0.02 * peak), "peak_mps": peak}

@@ -23,6 +23,7 @@ On split or changing surfaces mu_max is the static-load-weighted mean of each
 wheel's own surface limit.  The oracle's stopping distance is the denominator of
 ``braking_efficiency``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -78,8 +79,13 @@ def ideal_stop_for(config: Config, scenario: Scenario) -> StopLimit:
     return oracle_stop(config, scenario, torque_bound=False)
 
 
-def oracle_stop(config: Config, scenario: Scenario, start_x_m: float | None = None,
-                torque_bound: bool = True, time_step_s: float = 5e-4) -> StopLimit:
+def oracle_stop(
+    config: Config,
+    scenario: Scenario,
+    start_x_m: float | None = None,
+    torque_bound: bool = True,
+    time_step_s: float = 5e-4,
+) -> StopLimit:
     """Integrate the oracle's deceleration from brake onset to rest (RK2 in v, the actuator
     solved exactly over each step).  At the default step the distance is within 1e-6 of
     the step's limit on a uniform road and 1e-5 where the surface changes under a wheel."""
@@ -110,7 +116,9 @@ def oracle_stop(config: Config, scenario: Scenario, start_x_m: float | None = No
         return limit
 
     t, v, distance = t0, v0, 0.0
-    torque = torque_mid = torque_end = 0.0  # the actuator at brake onset (the request is 0 until then)
+    torque = torque_mid = torque_end = (
+        0.0  # the actuator at brake onset (the request is 0 until then)
+    )
     h = time_step_s
     while v > 0.0:
         if torque_bound:

@@ -4,14 +4,14 @@ Both engines drive exactly this object: the in-process engine calls it directly,
 plant node calls it between messages.  Per step k (docs/design.md section 3):
 ``sensors()`` gives what is published at t_k, ``advance(commands)`` integrates to t_(k+1).
 """
+
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
 
 from ..model.params import Config
-from ..model.vehicle import (OMEGA, PSI, R, STATE_SIZE, TORQUE, VX, VY, X, Y,
-                             Road, VehicleModel)
+from ..model.vehicle import OMEGA, PSI, STATE_SIZE, TORQUE, VX, VY, R, Road, VehicleModel, X, Y
 from .scenario import Driver
 
 
@@ -21,16 +21,18 @@ class Sensors:
 
     step: int
     time_s: float
-    wheel_speeds: list[float]          # rad/s
+    wheel_speeds: list[float]  # rad/s
     twist: tuple[float, float, float]  # v_x, v_y (m/s), yaw rate (rad/s), base_link
-    pose: tuple[float, float, float]   # X, Y (m), yaw (rad), odom
+    pose: tuple[float, float, float]  # X, Y (m), yaw (rad), odom
     accel: tuple[float, float, float]  # a_x, a_y (m/s^2), yaw acceleration (rad/s^2)
-    brake_request: list[float]         # N m
-    steering_angle: float              # driver's road-wheel angle, rad
-    normal_loads: list[float] = field(default_factory=list)     # N
-    applied_torque: list[float] = field(default_factory=list)   # N m (actuator output)
+    brake_request: list[float]  # N m
+    steering_angle: float  # driver's road-wheel angle, rad
+    normal_loads: list[float] = field(default_factory=list)  # N
+    applied_torque: list[float] = field(default_factory=list)  # N m (actuator output)
     true_slip: list[float] = field(default_factory=list)
-    suspension: list[float] = field(default_factory=list)       # z, z', theta, theta', z_uf, z_uf', z_ur, z_ur'
+    suspension: list[float] = field(
+        default_factory=list
+    )  # z, z', theta, theta', z_uf, z_uf', z_ur, z_ur'
 
 
 class PlantSession:
@@ -77,22 +79,36 @@ class PlantSession:
         h = self.period_s
         vx0, vy0, r0 = self._previous
         # accelerations as means over the last period (the derivative needs inputs not yet known)
-        accel = (0.0, 0.0, 0.0) if self.step_index == 0 else (
-            (y[VX] - vx0) / h - y[R] * y[VY], (y[VY] - vy0) / h + y[R] * y[VX], (y[R] - r0) / h)
+        accel = (
+            (0.0, 0.0, 0.0)
+            if self.step_index == 0
+            else (
+                (y[VX] - vx0) / h - y[R] * y[VY],
+                (y[VY] - vy0) / h + y[R] * y[VX],
+                (y[R] - r0) / h,
+            )
+        )
         request = self.driver.brake_request(t)
         delta = self.driver.steering_angle_rad
         sensors = Sensors(
-            step=self.step_index, time_s=t,
+            step=self.step_index,
+            time_s=t,
             wheel_speeds=[y[OMEGA + i] for i in range(4)],
-            twist=(y[VX], y[VY], y[R]), pose=(y[X], y[Y], y[PSI]), accel=accel,
-            brake_request=[request] * 4, steering_angle=delta)
+            twist=(y[VX], y[VY], y[R]),
+            pose=(y[X], y[Y], y[PSI]),
+            accel=accel,
+            brake_request=[request] * 4,
+            steering_angle=delta,
+        )
         return self.add_diagnostics(sensors) if diagnostics else sensors
 
     def add_diagnostics(self, sensors: Sensors) -> Sensors:
         y = self.state
         sensors.normal_loads = list(self.model.normal_loads(y))
         sensors.applied_torque = [y[TORQUE + i] for i in range(4)]
-        sensors.true_slip = self.model.true_slip(y, sensors.steering_angle + self.last_correction_rad)
+        sensors.true_slip = self.model.true_slip(
+            y, sensors.steering_angle + self.last_correction_rad
+        )
         sensors.suspension = list(y[16:STATE_SIZE])
         return sensors
 
@@ -105,7 +121,9 @@ class PlantSession:
         self._previous = (y[VX], y[VY], y[R])
         self.last_correction_rad = float(steering_correction_rad)
         delta = self.driver.steering_angle_rad + self.last_correction_rad
-        self.state = self.model.advance(y, [float(c) for c in brake_torque_nm], delta, self.period_s)
+        self.state = self.model.advance(
+            y, [float(c) for c in brake_torque_nm], delta, self.period_s
+        )
         self.step_index += 1
         sc = self.scenario
         speed = math.hypot(self.state[VX], self.state[VY])

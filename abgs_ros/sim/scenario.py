@@ -5,6 +5,7 @@ The driver ramps the brake request linearly from 0 to ``brake_request_nm`` over
 angle that makes the steady turn of ``turn_radius_m`` at V_0 (delta = (L + K_us V_0^2) / R,
 with this car's K_us on this road) or 0 on the straight.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -21,7 +22,7 @@ class Driver:
     understeer_gradient: float
 
     @classmethod
-    def for_scenario(cls, config: Config, scenario: Scenario) -> "Driver":
+    def for_scenario(cls, config: Config, scenario: Scenario) -> Driver:
         k_us = car_understeer_gradient(config, scenario)
         v0 = scenario.initial_speed_mps
         delta = 0.0

@@ -19,10 +19,11 @@ calls the stages in order; each node of the graph (ros/) runs one stage and move
 values over topics, taking from each input the message of the step the stage's
 ``lag`` names.  Both run the same Stepper, so they agree bit for bit by construction.
 """
+
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 #: the topics the schedule moves (names relative to the graph's namespace)
 WHEEL_SPEEDS = "wheel_speeds"
@@ -65,12 +66,16 @@ class Stage:
 
 
 SENSE = Stage("plant", (), (WHEEL_SPEEDS, TWIST, BRAKE_REQUEST, STEERING_ANGLE))
-SLIP = Stage("slip_controller", (Input(WHEEL_SPEEDS), Input(TWIST), Input(BRAKE_REQUEST)),
-             (BRAKE_TORQUE, WHEEL_SLIP, SLIP_TARGET))
-STEERING = Stage("steering_controller",
-                 (Input(TWIST), Input(STEERING_ANGLE), Input(WHEEL_SLIP, lag=1),
-                  Input(BRAKE_TORQUE, lag=1)),
-                 (STEERING_CORRECTION,))
+SLIP = Stage(
+    "slip_controller",
+    (Input(WHEEL_SPEEDS), Input(TWIST), Input(BRAKE_REQUEST)),
+    (BRAKE_TORQUE, WHEEL_SLIP, SLIP_TARGET),
+)
+STEERING = Stage(
+    "steering_controller",
+    (Input(TWIST), Input(STEERING_ANGLE), Input(WHEEL_SLIP, lag=1), Input(BRAKE_TORQUE, lag=1)),
+    (STEERING_CORRECTION,),
+)
 ACT = Stage("plant", (Input(BRAKE_TORQUE), Input(STEERING_CORRECTION)), ())
 
 #: the order of one step; the controllers' stages only read what an earlier stage wrote
@@ -83,8 +88,12 @@ for _stage in STAGES:  # the schedule is a promise about lags: keep it checkable
 
 def sensor_values(sensors) -> dict:
     """The sense stage's outputs from a :class:`~abgs_ros.sim.plant.Sensors`."""
-    return {WHEEL_SPEEDS: sensors.wheel_speeds, TWIST: sensors.twist,
-            BRAKE_REQUEST: sensors.brake_request, STEERING_ANGLE: sensors.steering_angle}
+    return {
+        WHEEL_SPEEDS: sensors.wheel_speeds,
+        TWIST: sensors.twist,
+        BRAKE_REQUEST: sensors.brake_request,
+        STEERING_ANGLE: sensors.steering_angle,
+    }
 
 
 class Stepper:
@@ -94,8 +103,12 @@ class Stepper:
     slip controller's surface learning); the in-process engine calls it right away.
     """
 
-    def __init__(self, stage: Stage, step: Callable[[dict], dict],
-                 after_publish: Callable[[], None] | None = None):
+    def __init__(
+        self,
+        stage: Stage,
+        step: Callable[[dict], dict],
+        after_publish: Callable[[], None] | None = None,
+    ):
         self.stage = stage
         self.step = step
         self.after_publish = after_publish
@@ -107,6 +120,7 @@ def slip_stepper(controller) -> Stepper:
     def step(got: dict) -> dict:
         slip, torque = controller.step(got[WHEEL_SPEEDS], got[TWIST], got[BRAKE_REQUEST])
         return {BRAKE_TORQUE: torque, WHEEL_SLIP: slip, SLIP_TARGET: controller.targets}
+
     return Stepper(SLIP, step, controller.learn)
 
 
@@ -114,16 +128,20 @@ def steering_stepper(controller) -> Stepper:
     """The steering controller's stage (control/steering.py)."""
 
     def step(got: dict) -> dict:
-        correction = controller.step(got[TWIST], got[STEERING_ANGLE], got[WHEEL_SLIP],
-                                     got[BRAKE_TORQUE])
+        correction = controller.step(
+            got[TWIST], got[STEERING_ANGLE], got[WHEEL_SLIP], got[BRAKE_TORQUE]
+        )
         return {STEERING_CORRECTION: correction}
+
     return Stepper(STEERING, step)
 
 
 def controller_steppers(controllers) -> dict[str, Stepper]:
     """Both controller stages of a :class:`~abgs_ros.sim.engine.Controllers`, by node."""
-    return {SLIP.node: slip_stepper(controllers.slip),
-            STEERING.node: steering_stepper(controllers.steering)}
+    return {
+        SLIP.node: slip_stepper(controllers.slip),
+        STEERING.node: steering_stepper(controllers.steering),
+    }
 
 
 class StepValues:

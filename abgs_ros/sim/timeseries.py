@@ -11,12 +11,12 @@ into the array a block at a time: a Python list of 52 floats costs about 1.7 kB 
 row, the array 416 bytes, which is what keeps a 200 s run (200 000 steps) at tens of
 megabytes instead of hundreds.
 """
+
 from __future__ import annotations
 
 import csv
-import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -28,13 +28,39 @@ def _wheels(prefix: str) -> list[str]:
 
 
 COLUMNS: tuple[str, ...] = tuple(
-    ["time_s", "x_m", "y_m", "yaw_rad", "vx_mps", "vy_mps", "yaw_rate_rps",
-     "ax_mps2", "ay_mps2", "yaw_accel_rps2"]
-    + _wheels("omega_rps") + _wheels("request_nm") + ["steer_driver_rad"]
-    + _wheels("slip") + _wheels("torque_cmd_nm") + ["steer_correction_rad"]
-    + _wheels("slip_target") + _wheels("fz_n") + _wheels("torque_applied_nm") + _wheels("slip_true")
-    + ["susp_z_m", "susp_zd_mps", "susp_theta_rad", "susp_thetad_rps",
-       "susp_zuf_m", "susp_zufd_mps", "susp_zur_m", "susp_zurd_mps"])
+    [
+        "time_s",
+        "x_m",
+        "y_m",
+        "yaw_rad",
+        "vx_mps",
+        "vy_mps",
+        "yaw_rate_rps",
+        "ax_mps2",
+        "ay_mps2",
+        "yaw_accel_rps2",
+    ]
+    + _wheels("omega_rps")
+    + _wheels("request_nm")
+    + ["steer_driver_rad"]
+    + _wheels("slip")
+    + _wheels("torque_cmd_nm")
+    + ["steer_correction_rad"]
+    + _wheels("slip_target")
+    + _wheels("fz_n")
+    + _wheels("torque_applied_nm")
+    + _wheels("slip_true")
+    + [
+        "susp_z_m",
+        "susp_zd_mps",
+        "susp_theta_rad",
+        "susp_thetad_rps",
+        "susp_zuf_m",
+        "susp_zufd_mps",
+        "susp_zur_m",
+        "susp_zurd_mps",
+    ]
+)
 _INDEX = {name: j for j, name in enumerate(COLUMNS)}
 #: rows converted to the array at once: large enough that numpy's per-call cost vanishes
 #: (about 1 us a row, as one np.asarray of all rows at the end cost before), small
@@ -50,7 +76,7 @@ class TimeSeries:
         self._arrays: tuple[int, dict[str, np.ndarray]] | None = None  # (rows then, columns)
 
     @classmethod
-    def from_columns(cls, data: np.ndarray) -> "TimeSeries":
+    def from_columns(cls, data: np.ndarray) -> TimeSeries:
         """A series over ``data`` of shape ``(len(COLUMNS), steps)`` (kept, not copied,
         when it already is float64 with contiguous columns)."""
         data = np.ascontiguousarray(data, dtype=np.float64)
@@ -60,13 +86,35 @@ class TimeSeries:
         ts._data, ts._n = data, data.shape[1]
         return ts
 
-    def append(self, sensors, slip: Sequence[float], torque: Sequence[float], correction: float,
-               targets: Sequence[float]) -> None:
+    def append(
+        self,
+        sensors,
+        slip: Sequence[float],
+        torque: Sequence[float],
+        correction: float,
+        targets: Sequence[float],
+    ) -> None:
         s = sensors
-        self._pending.append([s.time_s, *s.pose[:2], s.pose[2], *s.twist, *s.accel,
-                              *s.wheel_speeds, *s.brake_request, s.steering_angle, *slip, *torque,
-                              correction, *targets, *s.normal_loads, *s.applied_torque,
-                              *s.true_slip, *s.suspension])
+        self._pending.append(
+            [
+                s.time_s,
+                *s.pose[:2],
+                s.pose[2],
+                *s.twist,
+                *s.accel,
+                *s.wheel_speeds,
+                *s.brake_request,
+                s.steering_angle,
+                *slip,
+                *torque,
+                correction,
+                *targets,
+                *s.normal_loads,
+                *s.applied_torque,
+                *s.true_slip,
+                *s.suspension,
+            ]
+        )
         if len(self._pending) >= _BLOCK:
             self._flush()
 
@@ -86,9 +134,9 @@ class TimeSeries:
         if need > self._data.shape[1]:
             capacity = max(need, 2 * self._data.shape[1], _BLOCK)
             grown = np.empty((len(COLUMNS), capacity), dtype=np.float64)
-            grown[:, :self._n] = self._data[:, :self._n]
+            grown[:, : self._n] = self._data[:, : self._n]
             self._data = grown
-        self._data[:, self._n:need] = block.T
+        self._data[:, self._n : need] = block.T
         self._n = need
         self._pending = []
 
@@ -98,7 +146,7 @@ class TimeSeries:
     def columns(self) -> np.ndarray:
         """The series as one ``(len(COLUMNS), steps)`` array (a view, not a copy)."""
         self._flush()
-        return self._data[:, :self._n]
+        return self._data[:, : self._n]
 
     @property
     def rows(self) -> list[list[float]]:
@@ -121,7 +169,7 @@ class TimeSeries:
     def wheels(self, prefix: str) -> np.ndarray:
         """(steps, 4) array of a per-wheel column group (a copy: the four are adjacent)."""
         j = _INDEX[f"{prefix}_fl"]
-        return self.columns()[j:j + 4].T.copy()
+        return self.columns()[j : j + 4].T.copy()
 
     def write_csv(self, path: Path) -> None:
         """Write the CSV whole or not at all (outputs.write_atomic: a temporary name,
@@ -135,13 +183,13 @@ class TimeSeries:
                 writer = csv.writer(fh)
                 writer.writerow(COLUMNS)
                 for start in range(0, self._n, _BLOCK):  # Python floats one block at a time
-                    for row in data[:, start:start + _BLOCK].T.tolist():
+                    for row in data[:, start : start + _BLOCK].T.tolist():
                         writer.writerow([repr(v) for v in row])  # repr round-trips float64
 
         write_atomic(Path(path), write)
 
     @classmethod
-    def read_csv(cls, path: Path) -> "TimeSeries":
+    def read_csv(cls, path: Path) -> TimeSeries:
         ts = cls()
         with open(path, newline="") as fh:
             reader = csv.reader(fh)
@@ -150,7 +198,8 @@ class TimeSeries:
                 raise ValueError(f"{path}: not an abgs time series (unexpected columns)")
             for line, row in enumerate(reader, start=2):
                 if len(row) != len(COLUMNS):
-                    raise ValueError(f"{path}: line {line} has {len(row)} values, "
-                                     f"not {len(COLUMNS)}")
+                    raise ValueError(
+                        f"{path}: line {line} has {len(row)} values, not {len(COLUMNS)}"
+                    )
                 ts.append_row([float(v) for v in row])
         return ts

@@ -8,16 +8,24 @@ finished.  Delayed inputs are waited for at most ``input_timeout_s``; after that
 their producer counts as lost and its last values stand in, so one dead controller
 does not stall the other.
 """
+
 from __future__ import annotations
 
 import json
 
 from rclpy.serialization import deserialize_message
+
 from ...errors import RunFailed
 from ...sim.schedule import Stepper
 from ..transport import contract as c
 from ..transport.handshake import Membership, check_inputs
-from ..transport.lockstep import Inbox, deliver_all, publishers_matched, subscriptions_matched, wait_until
+from ..transport.lockstep import (
+    Inbox,
+    deliver_all,
+    publishers_matched,
+    subscriptions_matched,
+    wait_until,
+)
 from ..transport.messages import decode, encode
 
 IDLE_WAIT_S = 0.2
@@ -26,17 +34,26 @@ CROWD_CHECK_STEPS = 1024
 
 
 class ControllerLoop:
-    def __init__(self, node, membership: Membership, stepper: Stepper,
-                 input_timeout_s: float = 0.5, startup_timeout_s: float = 60.0):
+    def __init__(
+        self,
+        node,
+        membership: Membership,
+        stepper: Stepper,
+        input_timeout_s: float = 0.5,
+        startup_timeout_s: float = 60.0,
+    ):
         self.node = node
         self.membership = membership
         self.stepper = stepper
         stage = stepper.stage
-        self.inbox = Inbox(node, [c.BY_NAME[i.topic] for i in stage.inputs], raw=True,
-                           status=(c.RUN_STATUS,))
+        self.inbox = Inbox(
+            node, [c.BY_NAME[i.topic] for i in stage.inputs], raw=True, status=(c.RUN_STATUS,)
+        )
         qos = c.lockstep_qos()
-        self.pubs = {name: node.create_publisher(c.message_class(c.BY_NAME[name].type_name), name, qos)
-                     for name in stage.outputs}
+        self.pubs = {
+            name: node.create_publisher(c.message_class(c.BY_NAME[name].type_name), name, qos)
+            for name in stage.outputs
+        }
         self.required = list(stage.current)
         self.delayed = list(stage.delayed)
         self.before_start = {i.topic: i.before_start for i in stage.inputs}
@@ -54,11 +71,16 @@ class ControllerLoop:
     def start(self) -> None:
         expected = self.expected_subscribers()
         names = self.required + self.delayed
+
         def matched() -> bool:
             self.membership.check()
-            return publishers_matched(self.pubs, expected) and subscriptions_matched(self.inbox, names)
-        wait_until(matched,
-                   self.startup_timeout_s, f"{self.node.get_name()}'s topics to match their peers")
+            return publishers_matched(self.pubs, expected) and subscriptions_matched(
+                self.inbox, names
+            )
+
+        wait_until(
+            matched, self.startup_timeout_s, f"{self.node.get_name()}'s topics to match their peers"
+        )
         check_inputs(self.inbox, names, self.node)
         self.membership.ready()
 
@@ -74,8 +96,10 @@ class ControllerLoop:
             if status.get("state") == "finished":
                 self.finished_steps = int(status.get("steps", 0))
             elif status.get("state") == "interrupted":
-                raise RunFailed(f"the plant stopped the run at step {status.get('steps')}: "
-                                f"{status.get('reason')}")
+                raise RunFailed(
+                    f"the plant stopped the run at step {status.get('steps')}: "
+                    f"{status.get('reason')}"
+                )
 
     def _plant_gone(self) -> bool:
         counts = self.inbox.publisher_counts()
@@ -92,13 +116,16 @@ class ControllerLoop:
                     inbox.queues[name].appendleft(msg)
                 self._status()
                 if self.finished_steps is not None and (
-                        self.steps >= self.finished_steps
-                        or not any(inbox.queues[n] for n in self.required)):  # the plant fell back
+                    self.steps >= self.finished_steps
+                    or not any(inbox.queues[n] for n in self.required)
+                ):  # the plant fell back
                     deliver_all(self.pubs.values(), 10.0)
                     return 0
                 if self.finished_steps is None and self._plant_gone():
-                    raise RunFailed(f"the plant left run {self.membership.run_id} at step "
-                                    f"{self.steps} without finishing it")
+                    raise RunFailed(
+                        f"the plant left run {self.membership.run_id} at step "
+                        f"{self.steps} without finishing it"
+                    )
                 continue
             wanted = [n for n in self.delayed if n not in self.lost] if self.steps > 0 else []
             if wanted:
@@ -109,11 +136,13 @@ class ControllerLoop:
                     else:
                         self.lost.add(name)
                         self.node.get_logger().warning(
-                            f"no {name} within {self.input_timeout_s:g} s: carrying on without it")
+                            f"no {name} within {self.input_timeout_s:g} s: carrying on without it"
+                        )
             values = {name: decode(name, data) for name, data in got.items()}
             for name in self.delayed:
-                values[name] = decode(name, self.last[name]) if name in self.last \
-                    else self.before_start[name]
+                values[name] = (
+                    decode(name, self.last[name]) if name in self.last else self.before_start[name]
+                )
             for name, value in self.stepper.step(values).items():
                 self.pubs[name].publish(encode(name, value))
             self.steps += 1

@@ -5,10 +5,11 @@ The first stop signal raises :class:`~abgs_ros.errors.Interrupted` in the node's
 loop, so it can finish its files and leave with status 128 + the signal's number
 (130, 143, 129); later signals are ignored while it does (abgs_ros/shutdown.py).
 """
+
 from __future__ import annotations
 
 import sys
-from typing import Callable
+from collections.abc import Callable
 
 from ... import shutdown
 from ...errors import AbgsError, Interrupted
@@ -28,8 +29,9 @@ def run_node(name: str, body: Callable, argv: list[str] | None = None) -> int:
 
         args = sys.argv if argv is None else [name, *argv]
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        node = rclpy.create_node(name, parameter_overrides=[
-            Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        node = rclpy.create_node(
+            name, parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)]
+        )
         return int(body(node) or 0)
     except Interrupted as exc:
         print(f"{name}: stopped: {exc}", file=sys.stderr)

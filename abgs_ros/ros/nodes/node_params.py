@@ -4,6 +4,7 @@ and validate them into the same Config the in-process engine uses.
 Defaults are the package's config/*.yaml; ``--ros-args --params-file F`` and
 ``-p key:=value`` override them as usual in ROS 2.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -13,8 +14,12 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 
 from ...model.params import MODES, Config, ConfigError, load_config, load_flat, spec_for
 
-_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
-          float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+_TYPES = {
+    bool: ParameterType.PARAMETER_BOOL,
+    int: ParameterType.PARAMETER_INTEGER,
+    float: ParameterType.PARAMETER_DOUBLE,
+    str: ParameterType.PARAMETER_STRING,
+}
 
 #: run-level parameters every node of the graph shares
 RUN_PARAMETERS = {
@@ -31,10 +36,15 @@ def _descriptor(key: str, value: Any) -> ParameterDescriptor:
     unit = f" [{spec.unit}]" if spec.unit and spec.unit != "-" else ""
     d.description = f"{spec.description}{unit}; allowed: {spec.allowed()}"
     if spec.kind == "float" and spec.minimum is not None and spec.maximum is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=float(spec.minimum),
-                                                     to_value=float(spec.maximum), step=0.0)]
+        d.floating_point_range = [
+            FloatingPointRange(
+                from_value=float(spec.minimum), to_value=float(spec.maximum), step=0.0
+            )
+        ]
     elif spec.kind == "int" and spec.minimum is not None and spec.maximum is not None:
-        d.integer_range = [IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=0)]
+        d.integer_range = [
+            IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=0)
+        ]
     return d
 
 
@@ -63,12 +73,16 @@ def declare_config(node, extra: dict[str, tuple[Any, str]] | None = None) -> Dec
         try:
             values[key] = node.declare_parameter(key, default, _descriptor(key, default)).value
         except InvalidParameterTypeException as exc:
-            raise ConfigError(key, f"wrong type ({exc}); write floats with a decimal point") from None
+            raise ConfigError(
+                key, f"wrong type ({exc}); write floats with a decimal point"
+            ) from None
         except InvalidParameterValueException:
             raise ConfigError(key, f"out of range; allowed: {spec_for(key).allowed()}") from None
     run: dict[str, Any] = {}
     for key, (default, description) in {**RUN_PARAMETERS, **(extra or {})}.items():
-        descriptor = ParameterDescriptor(name=key, type=_TYPES[type(default)], description=description)
+        descriptor = ParameterDescriptor(
+            name=key, type=_TYPES[type(default)], description=description
+        )
         try:
             run[key] = node.declare_parameter(key, default, descriptor).value
         except InvalidParameterTypeException as exc:
@@ -76,7 +90,9 @@ def declare_config(node, extra: dict[str, tuple[Any, str]] | None = None) -> Dec
     config = load_config(flat=values)
     config.scenario(run["run.scenario"])
     if run["run.mode"] not in MODES:
-        raise ConfigError("run.mode", f"unknown mode {run['run.mode']!r}; allowed: {', '.join(MODES)}")
+        raise ConfigError(
+            "run.mode", f"unknown mode {run['run.mode']!r}; allowed: {', '.join(MODES)}"
+        )
     defaults = {**flat, **{k: d for k, (d, _) in RUN_PARAMETERS.items()}}
     own = {**values, **{k: run[k] for k in RUN_PARAMETERS}}
     return Declared(config, run, own, defaults)

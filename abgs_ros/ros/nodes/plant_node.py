@@ -6,6 +6,7 @@ step k from each controller, integrate to t_(k+1).  A controller silent for
 request, as a real ABS falls back to conventional braking; steering: no
 correction) and the event is published on diagnostics/events.
 """
+
 from __future__ import annotations
 
 import json
@@ -15,10 +16,16 @@ import time
 
 from ...errors import Interrupted, RunFailed
 from ...sim.plant import PlantSession
+from ...sim.schedule import ACT, SENSE
 from ..transport import contract as c
 from ..transport.handshake import RunOffer, check_alone, check_inputs, check_outputs_alone
-from ..transport.lockstep import Inbox, deliver_all, publishers_matched, subscriptions_matched, wait_until
-from ...sim.schedule import ACT, SENSE
+from ..transport.lockstep import (
+    Inbox,
+    deliver_all,
+    publishers_matched,
+    subscriptions_matched,
+    wait_until,
+)
 from ..transport.messages import NS, controller_messages, decode, recorder_messages
 from .node_main import run_node
 from .node_params import declare_config
@@ -26,17 +33,26 @@ from .node_params import declare_config
 # Publishing order: what the controllers wait for first, so they start computing while
 # the plant is still publishing what only the recorder reads.
 PLANT_TOPICS = tuple(c.BY_NAME[name] for name in SENSE.outputs) + (
-    c.CLOCK_TOPIC, c.POSE_TOPIC, c.ACCEL_TOPIC, c.PLANT_DIAGNOSTICS)
+    c.CLOCK_TOPIC,
+    c.POSE_TOPIC,
+    c.ACCEL_TOPIC,
+    c.PLANT_DIAGNOSTICS,
+)
 #: the act stage's inputs and the node each comes from
 CONTROLLERS = {i.topic: c.PRODUCERS[i.topic] for i in ACT.inputs}
 #: steps between two checks that each input still has exactly one publisher
 CROWD_CHECK_STEPS = 1024
 
 EXTRA_PARAMETERS = {
-    "plant.fallback_timeout_s": (2.0, "wall time a controller may take for one step before the fallback [s]"),
+    "plant.fallback_timeout_s": (
+        2.0,
+        "wall time a controller may take for one step before the fallback [s]",
+    ),
     "plant.startup_timeout_s": (60.0, "wall time to wait for every peer before step 0 [s]"),
-    "plant.wait_for": ("slip_controller,steering_controller,recorder",
-                       "nodes whose ready handshake step 0 waits for (comma-separated; '' for none)"),
+    "plant.wait_for": (
+        "slip_controller,steering_controller,recorder",
+        "nodes whose ready handshake step 0 waits for (comma-separated; '' for none)",
+    ),
 }
 
 
@@ -46,21 +62,30 @@ class Plant:
         declared = declare_config(node, EXTRA_PARAMETERS)
         self.config, run = declared.config, declared.run
         self.scenario, self.mode = run["run.scenario"], run["run.mode"]
-        check_alone(node, [t.name for t in PLANT_TOPICS]
-                    + [c.EVENTS.name, c.RUN_STATUS.name, c.RUN_CONFIG.name])
+        check_alone(
+            node,
+            [t.name for t in PLANT_TOPICS] + [c.EVENTS.name, c.RUN_STATUS.name, c.RUN_CONFIG.name],
+        )
         self.session = PlantSession(self.config, self.scenario)
         self.fallback_timeout_s = float(run["plant.fallback_timeout_s"])
         self.startup_timeout_s = float(run["plant.startup_timeout_s"])
         self.wait_for = {n.strip() for n in run["plant.wait_for"].split(",") if n.strip()}
         self.period_ns = round(self.config.sim.control_period_s * NS)
         qos = c.lockstep_qos()
-        self.pubs = {t.name: node.create_publisher(c.message_class(t.type_name), t.name, qos) for t in PLANT_TOPICS}
-        self.events_pub = node.create_publisher(c.message_class(c.STRING), c.EVENTS.name, c.status_qos())
-        self.status_pub = node.create_publisher(c.message_class(c.STRING), c.RUN_STATUS.name, c.status_qos())
+        self.pubs = {
+            t.name: node.create_publisher(c.message_class(t.type_name), t.name, qos)
+            for t in PLANT_TOPICS
+        }
+        self.events_pub = node.create_publisher(
+            c.message_class(c.STRING), c.EVENTS.name, c.status_qos()
+        )
+        self.status_pub = node.create_publisher(
+            c.message_class(c.STRING), c.RUN_STATUS.name, c.status_qos()
+        )
         self.inbox = Inbox(node, [c.BY_NAME[name] for name in CONTROLLERS], raw=True)
         self.offer = RunOffer(node, self.config, self.scenario, self.mode)
         self.run_id = self.offer.run_id
-        self.lost: set[str] = set()     # controllers replaced by their fallback
+        self.lost: set[str] = set()  # controllers replaced by their fallback
         self.events: list[dict] = []
 
     def _string(self, payload: dict):
@@ -86,15 +111,22 @@ class Plant:
     def start(self) -> None:
         expected = self.expected_subscribers()
         self.node.get_logger().info(
-            f"run {self.run_id}: {self.scenario}/{self.mode}; waiting for {sorted(self.wait_for) or 'nobody'}")
+            f"run {self.run_id}: {self.scenario}/{self.mode}; waiting for {sorted(self.wait_for) or 'nobody'}"
+        )
         self.offer.publish()
         inputs = [n for n, who in CONTROLLERS.items() if who in self.wait_for]
 
         def all_ready() -> bool:
             check_outputs_alone(self.node, self.pubs)  # a second plant that started late
-            return (self.wait_for <= self.offer.answers() and publishers_matched(self.pubs, expected)
-                    and subscriptions_matched(self.inbox, inputs))
-        wait_until(all_ready, self.startup_timeout_s, "the controllers and the recorder (ready handshake)")
+            return (
+                self.wait_for <= self.offer.answers()
+                and publishers_matched(self.pubs, expected)
+                and subscriptions_matched(self.inbox, inputs)
+            )
+
+        wait_until(
+            all_ready, self.startup_timeout_s, "the controllers and the recorder (ready handshake)"
+        )
         check_inputs(self.inbox, inputs, self.node)
         self.offer.board.announce(self.run_id)
 
@@ -107,22 +139,35 @@ class Plant:
             if who in self.lost:
                 queue.clear()  # a lost controller's late messages belong to no step
             elif queue:
-                self.event(kind="rejected_command", topic=name, controller=who, extra_messages=len(queue),
-                           reason="more than one command in one step")
+                self.event(
+                    kind="rejected_command",
+                    topic=name,
+                    controller=who,
+                    extra_messages=len(queue),
+                    reason="more than one command in one step",
+                )
                 queue.clear()
             if who not in self.lost and name not in got:
                 self.lost.add(who)
                 fallback = "driver request" if name == c.BRAKE_TORQUE.name else "no correction"
-                self.event(kind="fallback", controller=who, topic=name, fallback=fallback,
-                           reason=f"no {name} within {self.fallback_timeout_s:g} s")
+                self.event(
+                    kind="fallback",
+                    controller=who,
+                    topic=name,
+                    fallback=fallback,
+                    reason=f"no {name} within {self.fallback_timeout_s:g} s",
+                )
         torque = self.session.fallback_brake()
         if c.BRAKE_TORQUE.name in got:
             try:
                 torque = decode(c.BRAKE_TORQUE.name, got[c.BRAKE_TORQUE.name])
             except ValueError as exc:
                 self.event(kind="rejected_command", topic=c.BRAKE_TORQUE.name, reason=str(exc))
-        correction = decode(c.STEERING_CORRECTION.name, got[c.STEERING_CORRECTION.name]) \
-            if c.STEERING_CORRECTION.name in got else 0.0
+        correction = (
+            decode(c.STEERING_CORRECTION.name, got[c.STEERING_CORRECTION.name])
+            if c.STEERING_CORRECTION.name in got
+            else 0.0
+        )
         return torque, correction
 
     def run(self) -> int:
@@ -131,8 +176,16 @@ class Plant:
             return self._loop()
         except Interrupted as exc:
             # tell the others, so a graph started by hand does not wait for us
-            self.status_pub.publish(self._string({"state": "interrupted", "run_id": self.run_id,
-                                                  "reason": str(exc), "steps": self.session.step_index}))
+            self.status_pub.publish(
+                self._string(
+                    {
+                        "state": "interrupted",
+                        "run_id": self.run_id,
+                        "reason": str(exc),
+                        "steps": self.session.step_index,
+                    }
+                )
+            )
             deliver_all([self.status_pub], 1.0)
             raise
         except RuntimeError as exc:
@@ -143,12 +196,15 @@ class Plant:
             raise RunFailed(
                 f"cannot publish at step {self.session.step_index}: a subscriber fell "
                 f"{c.LOCKSTEP_HISTORY_DEPTH} messages behind (an overloaded machine or a "
-                f"stalled node): {exc}") from None
+                f"stalled node): {exc}"
+            ) from None
 
     def _loop(self) -> int:
         session = self.session
         inputs = [n for n, who in CONTROLLERS.items() if who in self.wait_for]
-        self.status_pub.publish(self._string({"state": "running", "steps": 0, "run_id": self.run_id}))
+        self.status_pub.publish(
+            self._string({"state": "running", "steps": 0, "run_id": self.run_id})
+        )
         self.node.get_logger().info(f"run {self.run_id}: {c.STEPPING}")  # the launcher reads it
         clock = time.perf_counter
         started = previous = clock()
@@ -171,12 +227,24 @@ class Plant:
             previous = now
         wall = clock() - started
         steps = session.step_index + 1
-        self.status_pub.publish(self._string({
-            "state": "finished", "run_id": self.run_id, "steps": steps, "sim_time_s": session.time_s, "wall_time_s": wall,
-            "stopped": session.stopped, "fallbacks": self.events,
-            "median_step_us": 1e6 * statistics.median(step_wall_s) if step_wall_s else None}))
+        self.status_pub.publish(
+            self._string(
+                {
+                    "state": "finished",
+                    "run_id": self.run_id,
+                    "steps": steps,
+                    "sim_time_s": session.time_s,
+                    "wall_time_s": wall,
+                    "stopped": session.stopped,
+                    "fallbacks": self.events,
+                    "median_step_us": 1e6 * statistics.median(step_wall_s) if step_wall_s else None,
+                }
+            )
+        )
         deliver_all([*self.pubs.values(), self.status_pub, self.events_pub], 10.0)
-        self.node.get_logger().info(f"finished: {steps} steps, {session.time_s:.3f} s simulated in {wall:.2f} s")
+        self.node.get_logger().info(
+            f"finished: {steps} steps, {session.time_s:.3f} s simulated in {wall:.2f} s"
+        )
         return 0
 
 

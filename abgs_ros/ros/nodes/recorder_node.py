@@ -6,6 +6,7 @@ n * control_period (simulated time, exactly the stamp the plant gave that step);
 events and status messages carry the time of the latest /clock.  The bag is
 finished cleanly on SIGINT / SIGTERM too.
 """
+
 from __future__ import annotations
 
 import json
@@ -17,9 +18,8 @@ from rclpy.serialization import deserialize_message
 
 from ... import shutdown
 from ...errors import Interrupted, RunFailed
-from ...outputs import DirectoryLock
-from ...outputs import write_text_atomic
 from ...io.bag import BagWriter, qos_profiles_yaml
+from ...outputs import DirectoryLock, write_text_atomic
 from ..transport import contract as c
 from ..transport.handshake import check_alone, check_inputs, join_run
 from ..transport.lockstep import Inbox, subscriptions_matched, wait_until
@@ -29,9 +29,18 @@ from .node_params import declare_config
 
 EXTRA_PARAMETERS = {
     "recorder.output_dir": ("", "bag directory to write (required)"),
-    "recorder.drain_timeout_s": (15.0, "after the plant finished, wall time to wait for the last messages [s]"),
-    "recorder.startup_timeout_s": (60.0, "wall time to wait for every publisher before giving up [s]"),
-    "recorder.batch_period_s": (0.02, "the recorder takes what arrived this often, not per message [s]"),
+    "recorder.drain_timeout_s": (
+        15.0,
+        "after the plant finished, wall time to wait for the last messages [s]",
+    ),
+    "recorder.startup_timeout_s": (
+        60.0,
+        "wall time to wait for every publisher before giving up [s]",
+    ),
+    "recorder.batch_period_s": (
+        0.02,
+        "the recorder takes what arrived this often, not per message [s]",
+    ),
 }
 
 
@@ -61,11 +70,17 @@ class Recorder:
         self.inbox = Inbox(node, c.STEP_TOPICS, raw=True, status=(c.EVENTS, c.RUN_STATUS))
         self.writer = BagWriter(self.out, overwrite=True)
         for topic in c.STEP_TOPICS:
-            self.writer.add_topic(self.bag_name(topic.name), topic.type_name,
-                                  qos_profiles_yaml(c.LOCKSTEP_HISTORY_DEPTH))
+            self.writer.add_topic(
+                self.bag_name(topic.name),
+                topic.type_name,
+                qos_profiles_yaml(c.LOCKSTEP_HISTORY_DEPTH),
+            )
         for topic in (c.EVENTS, c.RUN_STATUS, c.RUN_CONFIG):
-            self.writer.add_topic("/" + topic.name, topic.type_name,
-                                  qos_profiles_yaml(100, durability="transient_local"))
+            self.writer.add_topic(
+                "/" + topic.name,
+                topic.type_name,
+                qos_profiles_yaml(100, durability="transient_local"),
+            )
         self.counts = {t.name: 0 for t in c.ALL_TOPICS}
         self._record_offer()
         self.status: dict = {}
@@ -97,7 +112,9 @@ class Recorder:
             queue = self.inbox.queues[topic.name]
             while queue:
                 data = queue.popleft()
-                self.writer.write(self.bag_name(topic.name), data, self.counts[topic.name] * self.period_ns)
+                self.writer.write(
+                    self.bag_name(topic.name), data, self.counts[topic.name] * self.period_ns
+                )
                 self.counts[topic.name] += 1
                 n += 1
         now_ns = max(self.counts[c.CLOCK_TOPIC.name] - 1, 0) * self.period_ns
@@ -114,24 +131,30 @@ class Recorder:
                 elif payload.get("run_id") == self.membership.run_id:
                     self.status = payload
         if self.status.get("state") == "interrupted":
-            raise RunFailed(f"the plant stopped the run at step {self.status.get('steps')}: "
-                            f"{self.status.get('reason')}")
+            raise RunFailed(
+                f"the plant stopped the run at step {self.status.get('steps')}: "
+                f"{self.status.get('reason')}"
+            )
         check_inputs(self.inbox, [t.name for t in c.STEP_TOPICS], self.node)
         return n
 
     def complete(self) -> bool:
         steps = self.status.get("steps")
-        return (self.status.get("state") == "finished" and steps is not None
-                and all(self.counts[t.name] >= steps for t in c.STEP_TOPICS))
+        return (
+            self.status.get("state") == "finished"
+            and steps is not None
+            and all(self.counts[t.name] >= steps for t in c.STEP_TOPICS)
+        )
 
     def run(self) -> int:
         names = [t.name for t in c.STEP_TOPICS]
         try:
+
             def matched() -> bool:
                 self.membership.check()
                 return subscriptions_matched(self.inbox, names)
-            wait_until(matched, self.startup_timeout_s,
-                       "every publisher of the graph")
+
+            wait_until(matched, self.startup_timeout_s, "every publisher of the graph")
             check_inputs(self.inbox, names, self.node)
             self.membership.ready()
             finished_at = None
@@ -172,21 +195,27 @@ class Recorder:
                 path.unlink(missing_ok=True)
 
     def _custom_data(self, status: str) -> dict:
-        return {"abgs_run_id": self.membership.run_id, "abgs_scenario": self.scenario,
-                "abgs_mode": self.mode, "abgs_status": status,
-                "abgs_parameters_sha256": self.config.sha256()}
+        return {
+            "abgs_run_id": self.membership.run_id,
+            "abgs_scenario": self.scenario,
+            "abgs_mode": self.mode,
+            "abgs_status": status,
+            "abgs_parameters_sha256": self.config.sha256(),
+        }
 
     def _unexplained(self, missing: dict) -> dict:
         """Missing messages no fallback accounts for (a replaced controller's topics
         end early; anything else lost means the bag does not hold the run)."""
         replaced = {e.get("controller") for e in self.events if e.get("kind") == "fallback"}
-        return {name: n for name, n in missing.items()
-                if c.BY_NAME[name].publisher not in replaced}
+        return {name: n for name, n in missing.items() if c.BY_NAME[name].publisher not in replaced}
 
     def finish(self, interrupted: bool, status: str = "complete") -> int:
         steps = self.status.get("steps")
-        missing = {t.name: steps - self.counts[t.name] for t in c.STEP_TOPICS
-                   if steps is not None and self.counts[t.name] < steps}
+        missing = {
+            t.name: steps - self.counts[t.name]
+            for t in c.STEP_TOPICS
+            if steps is not None and self.counts[t.name] < steps
+        }
         lost = {} if interrupted else self._unexplained(missing)
         with shutdown.deferred():
             self.writer.close(self._custom_data("incomplete" if lost else status))
@@ -195,15 +224,23 @@ class Recorder:
             return 0
         if lost:
             listing = ", ".join(f"{n} of {name}" for name, n in lost.items())
-            raise RunFailed(f"the recorder lost {sum(lost.values())} messages ({listing}) of "
-                            f"{steps} steps: it fell behind (an overloaded machine?); the bag "
-                            f"in {self.out} is incomplete and no metrics.json was written")
+            raise RunFailed(
+                f"the recorder lost {sum(lost.values())} messages ({listing}) of "
+                f"{steps} steps: it fell behind (an overloaded machine?); the bag "
+                f"in {self.out} is incomplete and no metrics.json was written"
+            )
         from ...io.bag_series import series_from_bag
         from ...sim.metrics import compute_metrics
 
         series = series_from_bag(self.out, self.config)
-        metrics = compute_metrics(self.config, self.scenario, self.mode,
-                                  "graph", series, float(self.status.get("wall_time_s", 0.0)))
+        metrics = compute_metrics(
+            self.config,
+            self.scenario,
+            self.mode,
+            "graph",
+            series,
+            float(self.status.get("wall_time_s", 0.0)),
+        )
         metrics["run_id"] = self.membership.run_id
         metrics["namespace"] = self.node.get_namespace()
         metrics["messages"] = {self.bag_name(t.name): self.counts[t.name] for t in c.ALL_TOPICS}

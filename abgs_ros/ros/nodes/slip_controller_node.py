@@ -4,6 +4,7 @@ The slip stage of the lockstep schedule (sim/schedule.py): per step it reads
 wheel_speeds, vehicle/twist and driver/brake_request, and publishes brake_torque,
 wheel_slip and diagnostics/slip_target.
 """
+
 from __future__ import annotations
 
 import sys
@@ -11,8 +12,8 @@ import sys
 from ...sim.engine import make_controllers
 from ...sim.scenario import Driver
 from ...sim.schedule import SLIP, slip_stepper
-from .controller_node import ControllerLoop
 from ..transport.handshake import check_alone, join_run
+from .controller_node import ControllerLoop
 from .node_main import run_node
 from .node_params import declare_config
 

@@ -6,6 +6,7 @@ wheel_slip and brake_torque of step k - 1 (so both controllers compute in parall
 if the slip controller goes silent, its last values stand in), and publishes
 steering_correction.
 """
+
 from __future__ import annotations
 
 import sys
@@ -13,15 +14,19 @@ import sys
 from ...sim.engine import make_controllers
 from ...sim.scenario import Driver
 from ...sim.schedule import STEERING, steering_stepper
-from .controller_node import ControllerLoop
 from ..transport.handshake import check_alone, join_run
+from .controller_node import ControllerLoop
 from .node_main import run_node
 from .node_params import declare_config
 
 #: wall time to wait for the plant's offer of a run [s]
 STARTUP_TIMEOUT_S = 60.0
-EXTRA_PARAMETERS = {"steering_controller.input_timeout_s": (
-    0.5, "wall time to wait for the slip controller's inputs before carrying on without them [s]")}
+EXTRA_PARAMETERS = {
+    "steering_controller.input_timeout_s": (
+        0.5,
+        "wall time to wait for the slip controller's inputs before carrying on without them [s]",
+    )
+}
 
 
 def build(node) -> ControllerLoop:
@@ -30,8 +35,12 @@ def build(node) -> ControllerLoop:
     run = join_run(node, declared.values, declared.defaults, STARTUP_TIMEOUT_S)
     k_us = Driver.for_scenario(run.config, run.config.scenario(run.scenario)).understeer_gradient
     controller = make_controllers(run.config, run.scenario, run.mode, k_us).steering
-    return ControllerLoop(node, run, steering_stepper(controller),
-                          input_timeout_s=float(declared.run["steering_controller.input_timeout_s"]))
+    return ControllerLoop(
+        node,
+        run,
+        steering_stepper(controller),
+        input_timeout_s=float(declared.run["steering_controller.input_timeout_s"]),
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

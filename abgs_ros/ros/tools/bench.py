@@ -7,6 +7,7 @@ ratio, the graph's real-time factor, and the in-process engine's real-time facto
 Ratios measured in one run are what to compare; absolute times on a shared machine
 are noise.
 """
+
 from __future__ import annotations
 
 import json
@@ -20,8 +21,13 @@ from ...model.params import load_config, parse_override
 PING_PONG_PAIRS = 5
 
 
-def measure(scenario: str = "straight_dry", mode: str = "integrated", samples: int = 2000,
-            overrides: dict | None = None, progress=print) -> dict:
+def measure(
+    scenario: str = "straight_dry",
+    mode: str = "integrated",
+    samples: int = 2000,
+    overrides: dict | None = None,
+    progress=print,
+) -> dict:
     from ...sim.engine import run_inprocess
     from .bench_pingpong import measure_ping_pong
     from .launcher import run_graph
@@ -32,10 +38,15 @@ def measure(scenario: str = "straight_dry", mode: str = "integrated", samples: i
     # several pairs' medians is the figure that repeats
     blocks = max(1, min(PING_PONG_PAIRS, samples // 200))
     progress(f"ping-pong: {blocks} process pairs x {samples // blocks} round trips ...")
-    pings = [measure_ping_pong(samples=samples // blocks, strategy="waitset") for _ in range(blocks)]
+    pings = [
+        measure_ping_pong(samples=samples // blocks, strategy="waitset") for _ in range(blocks)
+    ]
     medians = sorted(p["median_us"] for p in pings)
-    ping = {"median_us": statistics.median(medians), "p90_us": statistics.median(p["p90_us"] for p in pings),
-            "pair_medians_us": medians}
+    ping = {
+        "median_us": statistics.median(medians),
+        "p90_us": statistics.median(p["p90_us"] for p in pings),
+        "pair_medians_us": medians,
+    }
     progress(f"graph: {scenario} / {mode}, four processes ...")
     with tempfile.TemporaryDirectory(prefix="abgs-bench-") as tmp:
         graph = run_graph(config, scenario, mode, Path(tmp) / "bag")
@@ -44,11 +55,16 @@ def measure(scenario: str = "straight_dry", mode: str = "integrated", samples: i
     sim_time = result.series.arrays()["time_s"][-1]
     step_us = graph["median_step_us"]
     return {
-        "scenario": scenario, "mode": mode, "control_period_s": config.sim.control_period_s,
-        "ping_pong_us": ping["median_us"], "ping_pong_p90_us": ping["p90_us"],
+        "scenario": scenario,
+        "mode": mode,
+        "control_period_s": config.sim.control_period_s,
+        "ping_pong_us": ping["median_us"],
+        "ping_pong_p90_us": ping["p90_us"],
         "ping_pong_pair_medians_us": ping["pair_medians_us"],
-        "graph_step_us": step_us, "step_to_pingpong_ratio": step_us / ping["median_us"],
-        "graph_rtf_1khz": graph["real_time_factor"], "graph_steps": graph["steps"],
+        "graph_step_us": step_us,
+        "step_to_pingpong_ratio": step_us / ping["median_us"],
+        "graph_rtf_1khz": graph["real_time_factor"],
+        "graph_steps": graph["steps"],
         "inprocess_rtf": float(sim_time / result.wall_time_s),
         "inprocess_step_us": 1e6 * result.wall_time_s / len(result.series),
     }
@@ -62,16 +78,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object only")
     parser.add_argument("--scenario", default="straight_dry")
     parser.add_argument("--mode", default="integrated", choices=MODES)
-    parser.add_argument("--samples", type=number(1, 10_000_000, kind=int), default=2000,
-                        help="ping-pong round trips")
+    parser.add_argument(
+        "--samples",
+        type=number(1, 10_000_000, kind=int),
+        default=2000,
+        help="ping-pong round trips",
+    )
     parser.add_argument("--set", action="append", metavar="KEY=VALUE")
     args = parser.parse_args(argv)
     overrides = dict(parse_override(p) for p in (args.set or []))
     # a bad name or value must be refused before minutes of ping-pong, not after
     known = load_config(overrides=overrides).scenarios
     if args.scenario not in known:
-        raise ConfigError("--scenario", f"unknown scenario {args.scenario!r}; allowed: "
-                          + ", ".join(sorted(known)))
+        raise ConfigError(
+            "--scenario",
+            f"unknown scenario {args.scenario!r}; allowed: " + ", ".join(sorted(known)),
+        )
     say = (lambda *_: None) if args.json else (lambda text: print(text, file=sys.stderr))
     figures = measure(args.scenario, args.mode, args.samples, overrides, say)
     if args.json:

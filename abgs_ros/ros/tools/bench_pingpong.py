@@ -42,15 +42,15 @@ import tempfile
 import time
 
 #: the strategies: through an rclpy executor, then taking from the subscription directly
-_EXECUTOR_STRATEGIES = ('single', 'events', 'spin_once', 'single_nb', 'events_nb')
-STRATEGIES = _EXECUTOR_STRATEGIES + ('waitset', 'poll', 'hybrid')
+_EXECUTOR_STRATEGIES = ("single", "events", "spin_once", "single_nb", "events_nb")
+STRATEGIES = _EXECUTOR_STRATEGIES + ("waitset", "poll", "hybrid")
 #: how long ``hybrid`` polls before it blocks in the wait set
 HYBRID_SPIN_US = 300
-EXECUTORS = {'single': 'single', 'events': 'events'}
+EXECUTORS = {"single": "single", "events": "events"}
 
 #: CPU placement of the two processes: None (the scheduler's choice), 'same'
 #: (both on the first allowed CPU) or 'split' (this on the first, echo on the second)
-PIN_MODES = ('same', 'split')
+PIN_MODES = ("same", "split")
 
 _SPIN_TIMEOUT_S = 0.5
 _MATCH_TIMEOUT_S = 20.0
@@ -58,15 +58,20 @@ _MATCH_TIMEOUT_S = 20.0
 
 def _qos():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=10,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
 
 
 def _message(seq: float = 0.0):
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
     msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label='wheel', size=4, stride=4)]
+    msg.layout.dim = [MultiArrayDimension(label="wheel", size=4, stride=4)]
     msg.data = [seq, 1.0, 2.0, 3.0]
     return msg
 
@@ -81,21 +86,22 @@ class _Waiter:
         from ..transport import rclpy_adapter
 
         if strategy not in STRATEGIES:
-            raise ValueError(f'unknown strategy {strategy!r}; one of {", ".join(STRATEGIES)}')
+            raise ValueError(f"unknown strategy {strategy!r}; one of {', '.join(STRATEGIES)}")
         self.strategy = strategy
         self._got, self._node, self._rclpy = None, node, rclpy
         context = node.context
         self.sub = node.create_subscription(msg_type, topic, self._callback, _qos(), raw=raw)
         self._executor = None
-        if strategy in ('single', 'single_nb', 'spin_once'):
+        if strategy in ("single", "single_nb", "spin_once"):
             self._executor = SingleThreadedExecutor(context=context)
-        elif strategy in ('events', 'events_nb'):
+        elif strategy in ("events", "events_nb"):
             from rclpy.experimental import EventsExecutor
+
             self._executor = EventsExecutor(context=context)
-        if strategy in ('single', 'single_nb', 'events', 'events_nb'):
+        if strategy in ("single", "single_nb", "events", "events_nb"):
             self._executor.add_node(node)
         self._ws = None
-        if strategy in ('waitset', 'hybrid'):
+        if strategy in ("waitset", "hybrid"):
             self._ws = rclpy_adapter.WaitSet([self.sub], context)
         self._handle, self._type, self._raw = self.sub.handle, msg_type, raw
 
@@ -107,27 +113,27 @@ class _Waiter:
         from ..transport import rclpy_adapter
 
         s = self.strategy
-        if s in ('single', 'events'):
+        if s in ("single", "events"):
             ex = self._executor
             while self._got is None:
                 ex.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
                 if time.monotonic() > deadline:
-                    raise TimeoutError('no reply')
-        elif s in ('single_nb', 'events_nb'):
+                    raise TimeoutError("no reply")
+        elif s in ("single_nb", "events_nb"):
             ex = self._executor
             n = 0
             while self._got is None:
                 ex.spin_once(timeout_sec=0.0)
                 n += 1
-                if not n & 0x3ff and time.monotonic() > deadline:
-                    raise TimeoutError('no reply')
-        elif s == 'spin_once':
+                if not n & 0x3FF and time.monotonic() > deadline:
+                    raise TimeoutError("no reply")
+        elif s == "spin_once":
             spin_once, node, ex = self._rclpy.spin_once, self._node, self._executor
             while self._got is None:
                 spin_once(node, executor=ex, timeout_sec=_SPIN_TIMEOUT_S)
                 if time.monotonic() > deadline:
-                    raise TimeoutError('no reply')
-        elif s == 'waitset':
+                    raise TimeoutError("no reply")
+        elif s == "waitset":
             ws, handle, typ, raw = self._ws, self._handle, self._type, self._raw
             take, handles = rclpy_adapter.take, [handle]
             while True:
@@ -136,8 +142,8 @@ class _Waiter:
                     return taken
                 ws.wait(handles, _SPIN_TIMEOUT_S)
                 if time.monotonic() > deadline:
-                    raise TimeoutError('no reply')
-        elif s == 'hybrid':
+                    raise TimeoutError("no reply")
+        elif s == "hybrid":
             ws, handle, typ, raw = self._ws, self._handle, self._type, self._raw
             take, handles = rclpy_adapter.take, [handle]
             perf = time.perf_counter_ns
@@ -150,7 +156,7 @@ class _Waiter:
                     continue
                 ws.wait(handles, _SPIN_TIMEOUT_S)
                 if time.monotonic() > deadline:
-                    raise TimeoutError('no reply')
+                    raise TimeoutError("no reply")
         else:  # poll
             handle, typ, raw = self._handle, self._type, self._raw
             take = rclpy_adapter.take
@@ -160,8 +166,8 @@ class _Waiter:
                 if taken is not None:
                     return taken
                 n += 1
-                if not n & 0xfff and time.monotonic() > deadline:
-                    raise TimeoutError('no reply')
+                if not n & 0xFFF and time.monotonic() > deadline:
+                    raise TimeoutError("no reply")
         got, self._got = self._got, None
         return got
 
@@ -177,9 +183,10 @@ def _init_context(domain_id: int | None = None):
     from rclpy.signals import SignalHandlerOptions
 
     from ..transport.env import ensure_localhost_discovery
+
     ensure_localhost_discovery()
     context = Context()
-    kwargs = {} if domain_id is None else {'domain_id': int(domain_id)}
+    kwargs = {} if domain_id is None else {"domain_id": int(domain_id)}
     rclpy.init(args=None, context=context, signal_handler_options=SignalHandlerOptions.NO, **kwargs)
     return context
 
@@ -187,30 +194,39 @@ def _init_context(domain_id: int | None = None):
 def _node(name: str, context):
     """A node without rosout and parameter services: nothing on the wire but the pings."""
     import rclpy
-    return rclpy.create_node(name, context=context, enable_rosout=False,
-                             start_parameter_services=False)
+
+    return rclpy.create_node(
+        name, context=context, enable_rosout=False, start_parameter_services=False
+    )
 
 
 def _wait_matched(pub, sub, deadline: float, what: str):
     while pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
         if time.monotonic() > deadline:
-            raise TimeoutError(f'{what}: publisher/subscription not matched')
+            raise TimeoutError(f"{what}: publisher/subscription not matched")
         time.sleep(0.005)
 
 
 def _percentile(sorted_values, q: float) -> float:
     if not sorted_values:
-        return float('nan')
+        return float("nan")
     k = (len(sorted_values) - 1) * q
     lo = int(k)
     hi = min(lo + 1, len(sorted_values) - 1)
     return sorted_values[lo] + (sorted_values[hi] - sorted_values[lo]) * (k - lo)
 
 
-def measure_ping_pong(samples: int = 2000, executor: str = 'events', *,
-                      strategy: str | None = None, raw: bool = False,
-                      warmup: int = 200, domain_id: int | None = None,
-                      timeout_s: float = 60.0, pin: str | None = None) -> dict:
+def measure_ping_pong(
+    samples: int = 2000,
+    executor: str = "events",
+    *,
+    strategy: str | None = None,
+    raw: bool = False,
+    warmup: int = 200,
+    domain_id: int | None = None,
+    timeout_s: float = 60.0,
+    pin: str | None = None,
+) -> dict:
     """Median round trip of a Float64MultiArray between this and an echo process.
 
     ``executor`` is 'events' (rclpy.experimental.EventsExecutor) or 'single'
@@ -229,22 +245,22 @@ def measure_ping_pong(samples: int = 2000, executor: str = 'events', *,
             raise ValueError(f"executor must be 'events' or 'single', got {executor!r}")
         strategy = EXECUTORS[executor]
     if strategy not in STRATEGIES:
-        raise ValueError(f'unknown strategy {strategy!r}; one of {", ".join(STRATEGIES)}')
+        raise ValueError(f"unknown strategy {strategy!r}; one of {', '.join(STRATEGIES)}")
     samples = int(samples)
     if samples < 1:
-        raise ValueError('samples must be >= 1')
+        raise ValueError("samples must be >= 1")
     from std_msgs.msg import Float64MultiArray
 
     old_affinity, my_cpus, echo_cpus = _placement(pin)
-    tag = f'{os.getpid()}_{time.monotonic_ns() % 1_000_000}'
-    ping, pong = f'/abgs_bench/ping_{tag}', f'/abgs_bench/pong_{tag}'
+    tag = f"{os.getpid()}_{time.monotonic_ns() % 1_000_000}"
+    ping, pong = f"/abgs_bench/ping_{tag}", f"/abgs_bench/pong_{tag}"
     echo, echo_err = _start_echo(strategy, ping, pong, raw, echo_cpus, domain_id)
     context = node = waiter = None
     try:
         if my_cpus:
             os.sched_setaffinity(0, my_cpus)
         context = _init_context(domain_id)
-        node = _node(f'abgs_bench_ping_{tag}', context)
+        node = _node(f"abgs_bench_ping_{tag}", context)
         pub = node.create_publisher(Float64MultiArray, ping, _qos())
         waiter = _Waiter(strategy, node, Float64MultiArray, pong, raw)
         t_end = time.monotonic() + timeout_s
@@ -264,13 +280,13 @@ def measure_ping_pong(samples: int = 2000, executor: str = 'events', *,
 def _placement(pin: str | None) -> tuple:
     """(affinity to restore afterwards, CPUs for this process, for the echo), or Nones."""
     if pin is not None and pin not in PIN_MODES:
-        raise ValueError(f'pin must be None or one of {PIN_MODES}, got {pin!r}')
+        raise ValueError(f"pin must be None or one of {PIN_MODES}, got {pin!r}")
     old_affinity = os.sched_getaffinity(0) if pin else None
     my_cpus = echo_cpus = None
     if pin:
         allowed = sorted(old_affinity)
         my_cpus = {allowed[0]}
-        echo_cpus = {allowed[0]} if pin == 'same' or len(allowed) < 2 else {allowed[1]}
+        echo_cpus = {allowed[0]} if pin == "same" or len(allowed) < 2 else {allowed[1]}
     return old_affinity, my_cpus, echo_cpus
 
 
@@ -278,37 +294,41 @@ def _start_echo(strategy: str, ping: str, pong: str, raw: bool, echo_cpus, domai
     """(the echo process, in a session of its own for :func:`_stop`; its stderr's file)."""
     from ..transport.env import node_command, node_environment
 
-    cmd = node_command('abgs_ros.ros.tools.bench_pingpong',
-                       ['--echo', '--strategy', strategy, '--ping', ping, '--pong', pong]
-                       + (['--raw'] if raw else [])
-                       + (['--cpus', ','.join(map(str, sorted(echo_cpus)))] if echo_cpus else []))
+    cmd = node_command(
+        "abgs_ros.ros.tools.bench_pingpong",
+        ["--echo", "--strategy", strategy, "--ping", ping, "--pong", pong]
+        + (["--raw"] if raw else [])
+        + (["--cpus", ",".join(map(str, sorted(echo_cpus)))] if echo_cpus else []),
+    )
     env = node_environment(domain_id)
-    env.setdefault('PYTHONPATH', '')
+    env.setdefault("PYTHONPATH", "")
     # the echo must import this package even when it is not installed
     pkg_root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    env['PYTHONPATH'] = os.pathsep.join(p for p in (pkg_root, env['PYTHONPATH']) if p)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (pkg_root, env["PYTHONPATH"]) if p)
     echo_err = tempfile.TemporaryFile()  # noqa: SIM115 - closed by measure_ping_pong
     quiet = subprocess.DEVNULL
-    echo = subprocess.Popen(cmd, env=env, stdin=quiet, stdout=quiet, stderr=echo_err,
-                            start_new_session=True)
+    echo = subprocess.Popen(
+        cmd, env=env, stdin=quiet, stdout=quiet, stderr=echo_err, start_new_session=True
+    )
     return echo, echo_err
 
 
 def _first_reply(echo, echo_err, pub, waiter, msg, t_end: float) -> None:
     """Match, publish ``msg`` until the echo answers, swallow the replies to the resends."""
-    _wait_matched(pub, waiter.sub, min(t_end, time.monotonic() + _MATCH_TIMEOUT_S), 'ping-pong')
+    _wait_matched(pub, waiter.sub, min(t_end, time.monotonic() + _MATCH_TIMEOUT_S), "ping-pong")
     while True:  # the echo's own matching may lag ours: resend until the first reply
         if echo.poll() is not None:
             echo_err.seek(0)
-            raise RuntimeError('echo process exited: ' +
-                               echo_err.read().decode(errors='replace')[-2000:])
+            raise RuntimeError(
+                "echo process exited: " + echo_err.read().decode(errors="replace")[-2000:]
+            )
         pub.publish(msg)
         try:
             waiter.next(time.monotonic() + 0.2)
             break
         except TimeoutError:
             if time.monotonic() > t_end:
-                raise TimeoutError('echo never answered') from None
+                raise TimeoutError("echo never answered") from None
     while True:  # swallow the replies to the resent pings
         try:
             waiter.next(time.monotonic() + 0.05)
@@ -332,7 +352,7 @@ def _round_trips(pub, waiter, msg, warmup: int, samples: int, raw: bool, t_end: 
         if i >= warmup:
             times.append((t1 - t0) / 1000.0)
         if not raw and reply.data[0] != float(i):
-            raise RuntimeError(f'out of step: sent {i}, got {reply.data[0]}')
+            raise RuntimeError(f"out of step: sent {i}, got {reply.data[0]}")
     return times, time.process_time() - cpu0
 
 
@@ -344,6 +364,7 @@ def _close(waiter, node, context) -> None:
         node.destroy_node()
     if context is not None:
         import rclpy
+
         with contextlib.suppress(Exception):  # best effort at teardown
             rclpy.shutdown(context=context)
 
@@ -352,17 +373,17 @@ def _result(times: list, cpu: float, samples: int, strategy: str, raw: bool, pin
     """The dict :func:`measure_ping_pong` returns."""
     times.sort()
     return {
-        'strategy': strategy,
-        'executor': strategy if strategy in ('single', 'events') else None,
-        'raw': bool(raw),
-        'samples': len(times),
-        'median_us': statistics.median(times),
-        'p90_us': _percentile(times, 0.9),
-        'mean_us': statistics.fmean(times),
-        'min_us': times[0],
-        'max_us': times[-1],
-        'cpu_us_per_rt': cpu / samples * 1e6,
-        'pin': pin,
+        "strategy": strategy,
+        "executor": strategy if strategy in ("single", "events") else None,
+        "raw": bool(raw),
+        "samples": len(times),
+        "median_us": statistics.median(times),
+        "p90_us": _percentile(times, 0.9),
+        "mean_us": statistics.fmean(times),
+        "min_us": times[0],
+        "max_us": times[-1],
+        "cpu_us_per_rt": cpu / samples * 1e6,
+        "pin": pin,
     }
 
 
@@ -390,7 +411,7 @@ def _echo_main(strategy: str, ping: str, pong: str, raw: bool, cpus=None) -> int
     if cpus:
         os.sched_setaffinity(0, cpus)
     context = _init_context()
-    node = _node(f'abgs_bench_echo_{os.getpid()}', context)
+    node = _node(f"abgs_bench_echo_{os.getpid()}", context)
     pub = node.create_publisher(Float64MultiArray, pong, _qos())
     waiter = _Waiter(strategy, node, Float64MultiArray, ping, raw)
     try:
@@ -408,39 +429,44 @@ def _echo_main(strategy: str, ping: str, pong: str, raw: bool, cpus=None) -> int
 
 
 def _table(results) -> str:
-    head = ('strategy', 'raw', 'pin', 'median_us', 'p90_us', 'min_us', 'cpu_us/rt')
-    lines = ['{:<10} {:<5} {:<5} {:>10} {:>9} {:>8} {:>10}'.format(*head)]
+    head = ("strategy", "raw", "pin", "median_us", "p90_us", "min_us", "cpu_us/rt")
+    lines = ["{:<10} {:<5} {:<5} {:>10} {:>9} {:>8} {:>10}".format(*head)]
     for r in results:
-        lines.append(f'{r["strategy"]:<10} {str(r["raw"]):<5} {str(r["pin"] or "-"):<5}'
-                     f' {r["median_us"]:>10.1f} {r["p90_us"]:>9.1f} {r["min_us"]:>8.1f}'
-                     f' {r["cpu_us_per_rt"]:>10.1f}')
-    return '\n'.join(lines)
+        lines.append(
+            f"{r['strategy']:<10} {str(r['raw']):<5} {str(r['pin'] or '-'):<5}"
+            f" {r['median_us']:>10.1f} {r['p90_us']:>9.1f} {r['min_us']:>8.1f}"
+            f" {r['cpu_us_per_rt']:>10.1f}"
+        )
+    return "\n".join(lines)
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='python -m abgs_ros.ros.tools.bench_pingpong',
-                                     description='rclpy round trip between two processes')
-    parser.add_argument('--samples', type=int, default=2000)
-    parser.add_argument('--warmup', type=int, default=200)
-    parser.add_argument('--strategy', default='single,events',
-                        help=f'comma list of {",".join(STRATEGIES)} or "all"')
-    parser.add_argument('--raw', action='store_true', help='serialized bytes on both sides')
-    parser.add_argument('--both', action='store_true', help='typed and raw for each strategy')
-    parser.add_argument('--repeat', type=int, default=1)
-    parser.add_argument('--domain-id', type=int, default=None)
-    parser.add_argument('--json', action='store_true')
-    pin_help = 'same: both processes on CPU 0; split: this on 0, echo on 1'
-    parser.add_argument('--pin', choices=PIN_MODES, default=None, help=pin_help)
+    parser = argparse.ArgumentParser(
+        prog="python -m abgs_ros.ros.tools.bench_pingpong",
+        description="rclpy round trip between two processes",
+    )
+    parser.add_argument("--samples", type=int, default=2000)
+    parser.add_argument("--warmup", type=int, default=200)
+    parser.add_argument(
+        "--strategy", default="single,events", help=f'comma list of {",".join(STRATEGIES)} or "all"'
+    )
+    parser.add_argument("--raw", action="store_true", help="serialized bytes on both sides")
+    parser.add_argument("--both", action="store_true", help="typed and raw for each strategy")
+    parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument("--domain-id", type=int, default=None)
+    parser.add_argument("--json", action="store_true")
+    pin_help = "same: both processes on CPU 0; split: this on 0, echo on 1"
+    parser.add_argument("--pin", choices=PIN_MODES, default=None, help=pin_help)
     # child mode
-    parser.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
-    parser.add_argument('--ping', help=argparse.SUPPRESS)
-    parser.add_argument('--pong', help=argparse.SUPPRESS)
-    parser.add_argument('--cpus', help=argparse.SUPPRESS)
+    parser.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--ping", help=argparse.SUPPRESS)
+    parser.add_argument("--pong", help=argparse.SUPPRESS)
+    parser.add_argument("--cpus", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.echo:
-        cpus = {int(c) for c in args.cpus.split(',')} if args.cpus else None
+        cpus = {int(c) for c in args.cpus.split(",")} if args.cpus else None
         return _echo_main(args.strategy, args.ping, args.pong, args.raw, cpus)
-    names = STRATEGIES if args.strategy == 'all' else tuple(args.strategy.split(','))
+    names = STRATEGIES if args.strategy == "all" else tuple(args.strategy.split(","))
     raws = (False, True) if args.both else (args.raw,)
     results = []
     common = dict(warmup=args.warmup, domain_id=args.domain_id, pin=args.pin)
@@ -452,11 +478,12 @@ def main(argv=None) -> int:
                     print(_table(results[-1:]).splitlines()[-1], flush=True)
     if args.json:
         import json
+
         print(json.dumps(results, indent=2))
     else:
         print(_table(results))
     return 0
 
 
-if __name__ == '__main__':
+if __name__ == "__main__":
     sys.exit(main())

@@ -18,6 +18,7 @@ with an error fails it too (status 2, a refused configuration, is passed on as b
 input); a controller killed by a signal does not: the plant replaces it by its
 fallback, the run completes, and the caller is told (``metrics["fallbacks"]``).
 """
+
 from __future__ import annotations
 
 import json
@@ -42,9 +43,12 @@ from ..transport.env import node_environment
 
 NODES = ("recorder", "slip_controller", "steering_controller", "plant")
 CONTROLLER_NODES = ("slip_controller", "steering_controller")
-MODULES = {"plant": "abgs_ros.ros.nodes.plant_node", "slip_controller": "abgs_ros.ros.nodes.slip_controller_node",
-           "steering_controller": "abgs_ros.ros.nodes.steering_controller_node",
-           "recorder": "abgs_ros.ros.nodes.recorder_node"}
+MODULES = {
+    "plant": "abgs_ros.ros.nodes.plant_node",
+    "slip_controller": "abgs_ros.ros.nodes.slip_controller_node",
+    "steering_controller": "abgs_ros.ros.nodes.steering_controller_node",
+    "recorder": "abgs_ros.ros.nodes.recorder_node",
+}
 #: escalation when stopping the nodes: (signal, seconds to wait for all of them)
 STOP_STEPS = (("SIGINT", 4.0), ("SIGTERM", 2.0), ("SIGKILL", 2.0))
 
@@ -64,11 +68,12 @@ def check_namespace(namespace: str) -> str:
     """``namespace`` if ROS takes it as a node namespace, else BadInput (rcl would fail
     only once the nodes start, with a lexer message)."""
     if not _NAMESPACE.fullmatch(namespace):
-        raise BadInput(f"--namespace: {namespace!r} is not a ROS namespace: '/' or "
-                       "/name[/name...] of letters, digits and underscores, not starting "
-                       "with a digit")
+        raise BadInput(
+            f"--namespace: {namespace!r} is not a ROS namespace: '/' or "
+            "/name[/name...] of letters, digits and underscores, not starting "
+            "with a digit"
+        )
     return namespace
-
 
 
 def remappings(namespace: str) -> list[str]:
@@ -79,8 +84,15 @@ def remappings(namespace: str) -> list[str]:
 
 
 def node_command(name: str, params_file: Path, extra: list[str] = ()) -> list[str]:
-    return [sys.executable, "-m", MODULES[name], "--ros-args", "--params-file", str(params_file),
-            *extra]
+    return [
+        sys.executable,
+        "-m",
+        MODULES[name],
+        "--ros-args",
+        "--params-file",
+        str(params_file),
+        *extra,
+    ]
 
 
 def stop_all(procs, steps=STOP_STEPS) -> None:
@@ -113,7 +125,7 @@ def _error_line(name: str, log: Path) -> str:
         return ""
     for line in reversed(lines):
         if line.startswith(f"{name}: error: "):
-            return line[len(f"{name}: error: "):]
+            return line[len(f"{name}: error: ") :]
     return " | ".join(lines[-3:])
 
 
@@ -136,8 +148,9 @@ def _failure(procs: dict, logs: Path):
     # the root cause first: a node that refused its input, one that was killed, the rest
     name = min(bad, key=lambda n: (bad[n] != BAD_INPUT, bad[n] > 0, NODES.index(n)))
     if bad[name] < 0:
-        return GraphError(f"{name} was killed by {signal.Signals(-bad[name]).name} "
-                          f"(logs in {logs})")
+        return GraphError(
+            f"{name} was killed by {signal.Signals(-bad[name]).name} (logs in {logs})"
+        )
     line = _error_line(name, logs / f"{name}.log")
     if bad[name] == BAD_INPUT:
         return BadInput(f"{name}: {line}")
@@ -146,15 +159,29 @@ def _failure(procs: dict, logs: Path):
 
 def _start(procs: dict, name: str, cmd: list[str], env: dict, logs: Path) -> None:
     with open(logs / f"{name}.log", "wb") as log:
-        procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                       stdin=subprocess.DEVNULL, start_new_session=True,
-                                       preexec_fn=shutdown.die_with_parent)
+        procs[name] = subprocess.Popen(
+            cmd,
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            preexec_fn=shutdown.die_with_parent,
+        )
 
 
-def run_graph(config: Config, scenario: str, mode: str, out: Path | None,
-              domain_id: int | None = None, start_delays_s: dict[str, float] | None = None,
-              timeout_s: float | None = None, on_started=None, namespace: str | None = None,
-              log=None) -> dict:
+def run_graph(
+    config: Config,
+    scenario: str,
+    mode: str,
+    out: Path | None,
+    domain_id: int | None = None,
+    start_delays_s: dict[str, float] | None = None,
+    timeout_s: float | None = None,
+    on_started=None,
+    namespace: str | None = None,
+    log=None,
+) -> dict:
     """Run one scenario through the node graph; returns the recorder's metrics.json.
 
     ``namespace`` None gives the run a fresh one (``/`` for none); ``start_delays_s``
@@ -175,7 +202,9 @@ def run_graph(config: Config, scenario: str, mode: str, out: Path | None,
     params_file.write_text(yaml.safe_dump(params, sort_keys=False))
     env = node_environment(domain_id)
     if log is not None:
-        log(f"graph in namespace {namespace or '/'} on ROS_DOMAIN_ID {env.get('ROS_DOMAIN_ID', '0')}")
+        log(
+            f"graph in namespace {namespace or '/'} on ROS_DOMAIN_ID {env.get('ROS_DOMAIN_ID', '0')}"
+        )
     sc = config.scenario(scenario)
     if timeout_s is None:
         timeout_s = 120.0 + 20.0 * min(sc.duration_s, config.sim.max_duration_s)
@@ -195,14 +224,20 @@ def run_graph(config: Config, scenario: str, mode: str, out: Path | None,
         shutdown.ignore_further()
         stop_all(list(procs.values()))
         kept = any(out.glob("*.mcap"))
-        raise Interrupted(exc.signum, f"{out} holds the bag up to the interruption, no metrics.json"
-                          if kept else "no bag written") from None
+        raise Interrupted(
+            exc.signum,
+            f"{out} holds the bag up to the interruption, no metrics.json"
+            if kept
+            else "no bag written",
+        ) from None
     finally:
         stop_all(list(procs.values()))
     metrics_path = out / "metrics.json"
     if not metrics_path.exists():
-        raise GraphError(f"the recorder wrote no metrics.json (logs in {logs}): "
-                         f"{_error_line('recorder', logs / 'recorder.log')}")
+        raise GraphError(
+            f"the recorder wrote no metrics.json (logs in {logs}): "
+            f"{_error_line('recorder', logs / 'recorder.log')}"
+        )
     (out / "parameters.yaml").write_text(params_file.read_text())
     shutil.rmtree(logs, ignore_errors=True)  # kept only when the run failed (named in the error)
     return json.loads(metrics_path.read_text())
@@ -217,8 +252,10 @@ def _wait_for_run(procs: dict, logs: Path, deadline: float, timeout_s: float) ->
             break
         if time.monotonic() > deadline:
             running = ", ".join(n for n, p in procs.items() if p.poll() is None)
-            raise GraphError(f"the run did not finish within {timeout_s:.0f} s (still running: "
-                             f"{running}; logs in {logs})")
+            raise GraphError(
+                f"the run did not finish within {timeout_s:.0f} s (still running: "
+                f"{running}; logs in {logs})"
+            )
         time.sleep(0.05)
     for name in CONTROLLER_NODES:
         try:

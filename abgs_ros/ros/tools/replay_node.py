@@ -12,6 +12,7 @@ nothing is overwritten while order is kept.
 A bag without /clock gets one synthesized from the log times.  A truncated bag
 (the recorder was killed) replays what is readable and says what was missing.
 """
+
 from __future__ import annotations
 
 import sys
@@ -27,6 +28,7 @@ from ...io.bag import BagError, BagReader
 from ..transport.contract import CLOCK, message_class
 from ..transport.env import ensure_localhost_discovery
 
+
 def qos_from_profile(text: str):
     """An rclpy QoSProfile from a bag's offered_qos_profiles (the first one)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -38,18 +40,36 @@ def qos_from_profile(text: str):
             profile = profiles[0]
     except yaml.YAMLError:
         pass
-    history = HistoryPolicy.KEEP_ALL if str(profile.get("history", "")).lower() in ("keep_all", "2") \
+    history = (
+        HistoryPolicy.KEEP_ALL
+        if str(profile.get("history", "")).lower() in ("keep_all", "2")
         else HistoryPolicy.KEEP_LAST
+    )
     depth = int(profile.get("depth", 10) or 10)
-    reliability = ReliabilityPolicy.BEST_EFFORT if str(profile.get("reliability", "")).lower() in (
-        "best_effort", "2") else ReliabilityPolicy.RELIABLE
-    durability = DurabilityPolicy.TRANSIENT_LOCAL if str(profile.get("durability", "")).lower() in (
-        "transient_local", "1") else DurabilityPolicy.VOLATILE
+    reliability = (
+        ReliabilityPolicy.BEST_EFFORT
+        if str(profile.get("reliability", "")).lower() in ("best_effort", "2")
+        else ReliabilityPolicy.RELIABLE
+    )
+    durability = (
+        DurabilityPolicy.TRANSIENT_LOCAL
+        if str(profile.get("durability", "")).lower() in ("transient_local", "1")
+        else DurabilityPolicy.VOLATILE
+    )
     return QoSProfile(history=history, depth=depth, reliability=reliability, durability=durability)
 
 
-def replay(node, bag: str, rate: float, loop: bool, topics: list[str] | None, log=print,
-           discovery_s: float = 1.0, wait_for_subscribers: int = 0, wait_timeout_s: float = 30.0) -> int:
+def replay(
+    node,
+    bag: str,
+    rate: float,
+    loop: bool,
+    topics: list[str] | None,
+    log=print,
+    discovery_s: float = 1.0,
+    wait_for_subscribers: int = 0,
+    wait_timeout_s: float = 30.0,
+) -> int:
     from rclpy.duration import Duration
     from rclpy.qos import HistoryPolicy, ReliabilityPolicy
 
@@ -63,24 +83,35 @@ def replay(node, bag: str, rate: float, loop: bool, topics: list[str] | None, lo
         if unknown:
             log(f"replay: not in the bag: {', '.join(unknown)} (it has {', '.join(sorted(info))})")
             return BAD_INPUT
+
     def qos(profile: str):
         q = qos_from_profile(profile)
         if rate == 0 and q.reliability == ReliabilityPolicy.RELIABLE:
             q.history = HistoryPolicy.KEEP_ALL
         return q
-    pubs = {t: node.create_publisher(message_class(i.type_name), t, qos(i.offered_qos_profiles))
-            for t, i in selected.items()}
+
+    pubs = {
+        t: node.create_publisher(message_class(i.type_name), t, qos(i.offered_qos_profiles))
+        for t, i in selected.items()
+    }
     synthesize_clock = "/clock" not in info
-    clock_pub = node.create_publisher(message_class(CLOCK), "/clock", qos_from_profile("")) \
-        if synthesize_clock else None
+    clock_pub = (
+        node.create_publisher(message_class(CLOCK), "/clock", qos_from_profile(""))
+        if synthesize_clock
+        else None
+    )
     time.sleep(discovery_s)  # let subscribers that already run match the new publishers
     if wait_for_subscribers > 0:
         deadline = time.monotonic() + wait_timeout_s
         while any(p.get_subscription_count() < wait_for_subscribers for p in pubs.values()):
             if time.monotonic() > deadline:
-                short = sorted(t for t, p in pubs.items() if p.get_subscription_count() < wait_for_subscribers)
-                log(f"replay: error: after {wait_timeout_s:g} s, fewer than {wait_for_subscribers} "
-                    f"subscribers on {', '.join(short)}")
+                short = sorted(
+                    t for t, p in pubs.items() if p.get_subscription_count() < wait_for_subscribers
+                )
+                log(
+                    f"replay: error: after {wait_timeout_s:g} s, fewer than {wait_for_subscribers} "
+                    f"subscribers on {', '.join(short)}"
+                )
                 return FAILED
             time.sleep(0.01)
     total = 0
@@ -105,8 +136,10 @@ def replay(node, bag: str, rate: float, loop: bool, topics: list[str] | None, lo
         for pub in pubs.values():
             pub.wait_for_all_acked(Duration(seconds=10))
         total += sent
-        log(f"replay: {sent} messages on {len(pubs)} topics in {time.monotonic() - start_wall:.3f} s "
-            f"(rate {rate:g}{', synthesized /clock' if synthesize_clock else ''})")
+        log(
+            f"replay: {sent} messages on {len(pubs)} topics in {time.monotonic() - start_wall:.3f} s "
+            f"(rate {rate:g}{', synthesized /clock' if synthesize_clock else ''})"
+        )
         for problem in reader.problems:
             log(f"replay: the bag is incomplete: {problem}")
         if not loop:
@@ -115,22 +148,32 @@ def replay(node, bag: str, rate: float, loop: bool, topics: list[str] | None, lo
 
 
 def _ros_main(argv: list[str]) -> int:
-    from ..nodes.node_main import run_node
     from rcl_interfaces.msg import ParameterDescriptor
 
+    from ..nodes.node_main import run_node
+
     def body(node):
-        bag = node.declare_parameter("bag", "", ParameterDescriptor(description="bag directory or .mcap")).value
-        rate = node.declare_parameter("rate", 1.0, ParameterDescriptor(
-            description="speed-up over simulated time; 0 = as fast as possible")).value
+        bag = node.declare_parameter(
+            "bag", "", ParameterDescriptor(description="bag directory or .mcap")
+        ).value
+        rate = node.declare_parameter(
+            "rate",
+            1.0,
+            ParameterDescriptor(
+                description="speed-up over simulated time; 0 = as fast as possible"
+            ),
+        ).value
         loop = node.declare_parameter("loop", False).value
         if not bag:
             print("replay: error: bag: required (-p bag:=PATH)", file=sys.stderr)
             return BAD_INPUT
         try:
-            return _checked(lambda: replay(node, bag, float(rate), bool(loop), None,
-                                           log=node.get_logger().info))
+            return _checked(
+                lambda: replay(node, bag, float(rate), bool(loop), None, log=node.get_logger().info)
+            )
         except Interrupted as exc:  # a replay that is stopped has done its job: no message
             return exc.exit_status
+
     return run_node("replay", body, argv)
 
 
@@ -148,12 +191,18 @@ def main(argv: list[str] | None = None) -> int:
         return _ros_main(argv)
     parser = Parser(prog="abgs replay", description="republish a bag with /clock")
     parser.add_argument("bag", help="bag directory (or its .mcap file)")
-    parser.add_argument("--rate", type=number(0.0, 1e6), default=1.0,
-                        help="1 = real time; 0 = as fast as possible")
+    parser.add_argument(
+        "--rate", type=number(0.0, 1e6), default=1.0, help="1 = real time; 0 = as fast as possible"
+    )
     parser.add_argument("--loop", action="store_true")
     parser.add_argument("--topics", nargs="+", metavar="TOPIC")
-    parser.add_argument("--wait-for-subscribers", type=number(0, 1000, kind=int), default=0, metavar="N",
-                        help="start only when every topic has N subscribers (default: after 1 s of discovery)")
+    parser.add_argument(
+        "--wait-for-subscribers",
+        type=number(0, 1000, kind=int),
+        default=0,
+        metavar="N",
+        help="start only when every topic has N subscribers (default: after 1 s of discovery)",
+    )
     args = parser.parse_args(argv)
     try:
         BagReader(args.bag)
@@ -169,9 +218,17 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node("replay")
-        return _checked(lambda: replay(node, args.bag, args.rate, args.loop, args.topics,
-                                       log=lambda text: print(text, file=sys.stderr),
-                                       wait_for_subscribers=args.wait_for_subscribers))
+        return _checked(
+            lambda: replay(
+                node,
+                args.bag,
+                args.rate,
+                args.loop,
+                args.topics,
+                log=lambda text: print(text, file=sys.stderr),
+                wait_for_subscribers=args.wait_for_subscribers,
+            )
+        )
     except Interrupted as exc:  # a replay that is stopped has done its job: no message
         return exc.exit_status
     finally:

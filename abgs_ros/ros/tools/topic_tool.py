@@ -33,10 +33,10 @@ import os
 import sys
 import time
 import uuid
-from typing import Optional, Sequence
+from collections.abc import Sequence
 
-from . import msgfmt
 from ..transport.env import ensure_localhost_discovery
+from . import msgfmt
 
 EXIT_OK = 0
 EXIT_ERROR = 1
@@ -53,43 +53,72 @@ class _Failure(Exception):
         self.status = status
 
 
-def build_parser(prog: str = 'abgs topic') -> argparse.ArgumentParser:
+def build_parser(prog: str = "abgs topic") -> argparse.ArgumentParser:
     from ...cliargs import Parser, number
 
     parser = Parser(
-        prog=prog, description='List and echo ROS 2 topics (ros2cli subset, no daemon).')
-    sub = parser.add_subparsers(dest='verb', metavar='{list,echo}')
+        prog=prog, description="List and echo ROS 2 topics (ros2cli subset, no daemon)."
+    )
+    sub = parser.add_subparsers(dest="verb", metavar="{list,echo}")
     sub.required = True
 
-    p_list = sub.add_parser('list', help='print the topics of the graph')
-    p_list.add_argument('-t', '--show-types', action='store_true',
-                        help='also print each topic type')
-    p_list.add_argument('-a', '--include-hidden-topics', action='store_true',
-                        help='include hidden topics (a name part starting with _)')
-    p_list.add_argument('--spin-time', type=number(0.0, 3600.0), default=DEFAULT_SPIN_TIME_S,
-                        metavar='S',
-                        help=f'seconds to discover the graph (default {DEFAULT_SPIN_TIME_S})')
+    p_list = sub.add_parser("list", help="print the topics of the graph")
+    p_list.add_argument(
+        "-t", "--show-types", action="store_true", help="also print each topic type"
+    )
+    p_list.add_argument(
+        "-a",
+        "--include-hidden-topics",
+        action="store_true",
+        help="include hidden topics (a name part starting with _)",
+    )
+    p_list.add_argument(
+        "--spin-time",
+        type=number(0.0, 3600.0),
+        default=DEFAULT_SPIN_TIME_S,
+        metavar="S",
+        help=f"seconds to discover the graph (default {DEFAULT_SPIN_TIME_S})",
+    )
 
-    p_echo = sub.add_parser('echo', help='print the messages of one topic')
-    p_echo.add_argument('topic_name', help="topic to echo, e.g. '/clock' or 'wheel_speeds'")
-    p_echo.add_argument('--once', action='store_true', help='print one message and exit')
-    p_echo.add_argument('--count', type=_positive_int, default=None, metavar='N',
-                        help='print N messages and exit')
-    p_echo.add_argument('--timeout', type=number(0.0, 86400.0), default=DEFAULT_TIMEOUT_S,
-                        metavar='S',
-                        help='seconds to wait for the topic to appear, and with --once/--count '
-                             f'for the messages after that (default {DEFAULT_TIMEOUT_S:g})')
-    p_echo.add_argument('--qos-reliability', choices=('auto', 'reliable', 'best_effort'),
-                        default='auto',
-                        help='auto: reliable when every publisher is reliable (default)')
-    p_echo.add_argument('--qos-depth', type=_positive_int, default=100, metavar='N',
-                        help='subscription history depth (default 100)')
-    p_echo.add_argument('-f', '--full-length', action='store_true',
-                        help='do not truncate long arrays and strings')
-    p_echo.add_argument('-l', '--truncate-length', type=_positive_int,
-                        default=msgfmt.DEFAULT_TRUNCATE_LENGTH, metavar='N',
-                        help='truncate arrays and strings after N elements '
-                             f'(default {msgfmt.DEFAULT_TRUNCATE_LENGTH})')
+    p_echo = sub.add_parser("echo", help="print the messages of one topic")
+    p_echo.add_argument("topic_name", help="topic to echo, e.g. '/clock' or 'wheel_speeds'")
+    p_echo.add_argument("--once", action="store_true", help="print one message and exit")
+    p_echo.add_argument(
+        "--count", type=_positive_int, default=None, metavar="N", help="print N messages and exit"
+    )
+    p_echo.add_argument(
+        "--timeout",
+        type=number(0.0, 86400.0),
+        default=DEFAULT_TIMEOUT_S,
+        metavar="S",
+        help="seconds to wait for the topic to appear, and with --once/--count "
+        f"for the messages after that (default {DEFAULT_TIMEOUT_S:g})",
+    )
+    p_echo.add_argument(
+        "--qos-reliability",
+        choices=("auto", "reliable", "best_effort"),
+        default="auto",
+        help="auto: reliable when every publisher is reliable (default)",
+    )
+    p_echo.add_argument(
+        "--qos-depth",
+        type=_positive_int,
+        default=100,
+        metavar="N",
+        help="subscription history depth (default 100)",
+    )
+    p_echo.add_argument(
+        "-f", "--full-length", action="store_true", help="do not truncate long arrays and strings"
+    )
+    p_echo.add_argument(
+        "-l",
+        "--truncate-length",
+        type=_positive_int,
+        default=msgfmt.DEFAULT_TRUNCATE_LENGTH,
+        metavar="N",
+        help="truncate arrays and strings after N elements "
+        f"(default {msgfmt.DEFAULT_TRUNCATE_LENGTH})",
+    )
     return parser
 
 
@@ -106,21 +135,22 @@ def _split_ros_args(argv: Sequence[str]):
     rclpy parses them; only when there are some does rclpy get this argv.
     """
     argv = list(argv)
-    if '--ros-args' not in argv:
+    if "--ros-args" not in argv:
         return argv, None
     from rclpy.utilities import remove_ros_args
-    program = 'abgs-topic'
+
+    program = "abgs-topic"
     return list(remove_ros_args([program, *argv])[1:]), [program, *argv]
 
 
 def _node_name() -> str:
-    return f'_abgs_topic_{os.getpid()}_{uuid.uuid4().hex[:8]}'
+    return f"_abgs_topic_{os.getpid()}_{uuid.uuid4().hex[:8]}"
 
 
 class _Session:
     """rclpy context + one hidden node, torn down on exit."""
 
-    def __init__(self, init_args: Optional[Sequence[str]]):
+    def __init__(self, init_args: Sequence[str] | None):
         import rclpy
         from rclpy.context import Context
 
@@ -128,8 +158,9 @@ class _Session:
         self.rclpy = rclpy
         self.context = Context()
         rclpy.init(args=None if init_args is None else list(init_args), context=self.context)
-        self.node = rclpy.create_node(_node_name(), context=self.context,
-                                      start_parameter_services=False, enable_rosout=False)
+        self.node = rclpy.create_node(
+            _node_name(), context=self.context, start_parameter_services=False, enable_rosout=False
+        )
 
     def close(self):
         try:
@@ -145,9 +176,13 @@ class _Session:
 
 def _visible_topics(node, include_hidden: bool):
     from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+
     topics = node.get_topic_names_and_types()
-    return sorted((name, list(types)) for name, types in topics
-                  if include_hidden or not topic_or_service_is_hidden(name))
+    return sorted(
+        (name, list(types))
+        for name, types in topics
+        if include_hidden or not topic_or_service_is_hidden(name)
+    )
 
 
 def _cmd_list(args, session: _Session, out) -> int:
@@ -156,44 +191,50 @@ def _cmd_list(args, session: _Session, out) -> int:
         time.sleep(_POLL_S)
     for name, types in _visible_topics(session.node, args.include_hidden_topics):
         if args.show_types:
-            out.write(f'{name} [{", ".join(types)}]\n')
+            out.write(f"{name} [{', '.join(types)}]\n")
         else:
-            out.write(f'{name}\n')
+            out.write(f"{name}\n")
     out.flush()
     return EXIT_OK
 
 
-def choose_qos(publishers_info, reliability: str = 'auto', depth: int = 100):
+def choose_qos(publishers_info, reliability: str = "auto", depth: int = 100):
     """The echo subscription's QoS for the publishers found (see the module doc)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     infos = list(publishers_info)
-    n_reliable = sum(1 for i in infos
-                     if i.qos_profile.reliability == ReliabilityPolicy.RELIABLE)
-    n_latched = sum(1 for i in infos
-                    if i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL)
-    if reliability == 'reliable':
+    n_reliable = sum(1 for i in infos if i.qos_profile.reliability == ReliabilityPolicy.RELIABLE)
+    n_latched = sum(
+        1 for i in infos if i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    )
+    if reliability == "reliable":
         rel = ReliabilityPolicy.RELIABLE
-    elif reliability == 'best_effort':
+    elif reliability == "best_effort":
         rel = ReliabilityPolicy.BEST_EFFORT
     else:
-        rel = (ReliabilityPolicy.RELIABLE if n_reliable == len(infos)
-               else ReliabilityPolicy.BEST_EFFORT)
-    dur = (DurabilityPolicy.TRANSIENT_LOCAL if infos and n_latched == len(infos)
-           else DurabilityPolicy.VOLATILE)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=rel, durability=dur)
+        rel = (
+            ReliabilityPolicy.RELIABLE
+            if n_reliable == len(infos)
+            else ReliabilityPolicy.BEST_EFFORT
+        )
+    dur = (
+        DurabilityPolicy.TRANSIENT_LOCAL
+        if infos and n_latched == len(infos)
+        else DurabilityPolicy.VOLATILE
+    )
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=rel, durability=dur)
 
 
 def _resolve(node, topic: str) -> str:
     from rclpy.expand_topic_name import expand_topic_name
     from rclpy.validate_full_topic_name import validate_full_topic_name
+
     try:
         name = expand_topic_name(topic, node.get_name(), node.get_namespace())
-        name = node.resolve_topic_name(name) if hasattr(node, 'resolve_topic_name') else name
+        name = node.resolve_topic_name(name) if hasattr(node, "resolve_topic_name") else name
         validate_full_topic_name(name)
     except Exception as exc:  # noqa: BLE001 - rclpy raises several kinds
-        raise _Failure(f'invalid topic name {topic!r}: {exc}') from None
+        raise _Failure(f"invalid topic name {topic!r}: {exc}") from None
     return name
 
 
@@ -215,16 +256,15 @@ def _cmd_echo(args, session: _Session, out) -> int:
             break
         time.sleep(_POLL_S)
     if types is None:
-        raise _Failure(f'topic {topic} not found within {timeout:g} s', EXIT_NO_TOPIC)
+        raise _Failure(f"topic {topic} not found within {timeout:g} s", EXIT_NO_TOPIC)
     if len(types) > 1:
-        raise _Failure(f'topic {topic} has more than one type: {", ".join(types)}')
+        raise _Failure(f"topic {topic} has more than one type: {', '.join(types)}")
     try:
         msg_class = msgfmt.get_message_class(types[0])
     except (ImportError, ValueError) as exc:
-        raise _Failure(f'cannot echo {topic}: {exc}') from None
+        raise _Failure(f"cannot echo {topic}: {exc}") from None
 
-    qos = choose_qos(node.get_publishers_info_by_topic(topic),
-                     args.qos_reliability, args.qos_depth)
+    qos = choose_qos(node.get_publishers_info_by_topic(topic), args.qos_reliability, args.qos_depth)
     truncate = None if args.full_length else args.truncate_length
     want = 1 if args.once else args.count
     received = 0
@@ -240,6 +280,7 @@ def _cmd_echo(args, session: _Session, out) -> int:
     node.create_subscription(msg_class, topic, on_message, qos)
 
     from rclpy.executors import SingleThreadedExecutor
+
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
@@ -253,14 +294,15 @@ def _cmd_echo(args, session: _Session, out) -> int:
             if received > before:
                 msg_deadline = now + timeout
             elif now >= msg_deadline:
-                raise _Failure(f'no message on {topic} within {timeout:g} s '
-                               f'({received} of {want} received)')
+                raise _Failure(
+                    f"no message on {topic} within {timeout:g} s ({received} of {want} received)"
+                )
     finally:
         executor.shutdown(timeout_sec=0)
     return EXIT_OK
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """``abgs topic ...``: argv is the words after ``topic``; returns the exit status."""
     if argv is None:
         argv = sys.argv[1:]
@@ -271,14 +313,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         try:
             session = _Session(init_args)
-            if args.verb == 'list':
+            if args.verb == "list":
                 return _cmd_list(args, session, out)
             return _cmd_echo(args, session, out)
         finally:
             if session is not None:
                 session.close()
     except _Failure as exc:
-        print(f'abgs topic {args.verb}: {exc}', file=sys.stderr)
+        print(f"abgs topic {args.verb}: {exc}", file=sys.stderr)
         return exc.status
     except KeyboardInterrupt:
         return EXIT_OK
@@ -293,7 +335,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except Exception as exc:  # noqa: BLE001 - the CLI contract is a one-line reason
         if _is_external_shutdown(exc):
             return EXIT_OK
-        print(f'abgs topic {args.verb}: {type(exc).__name__}: {exc}', file=sys.stderr)
+        print(f"abgs topic {args.verb}: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_ERROR
 
 
@@ -305,5 +347,5 @@ def _is_external_shutdown(exc: BaseException) -> bool:
     return isinstance(exc, ExternalShutdownException)
 
 
-if __name__ == '__main__':
+if __name__ == "__main__":
     sys.exit(main())

@@ -16,6 +16,7 @@ Layouts (offsets from the end of the 4-byte encapsulation header)::
     Pose               Header, [pad to 8], f64 * 7 (position xyz, orientation xyzw)
     Clock              Time clock
 """
+
 from __future__ import annotations
 
 import struct

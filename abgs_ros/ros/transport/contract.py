@@ -4,6 +4,7 @@ Names are relative (a namespace moves the whole graph), except ``/clock``.  Ever
 per-step topic carries exactly one message per control step; counting messages, not
 reading stamps, is what ties a message to its step.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -24,8 +25,8 @@ STRING = "std_msgs/msg/String"
 class Topic:
     name: str
     type_name: str
-    publisher: str          # node that publishes it
-    per_step: bool = True   # one message per control step
+    publisher: str  # node that publishes it
+    per_step: bool = True  # one message per control step
 
 
 CLOCK_TOPIC = Topic("/clock", CLOCK, "plant")
@@ -46,23 +47,42 @@ RUN_STATUS = Topic("diagnostics/run_status", STRING, "plant", per_step=False)
 RUN_CONFIG = Topic("diagnostics/run_config", STRING, "plant", per_step=False)
 
 #: Per-step topics in the order the recorder writes one step's messages.
-STEP_TOPICS = (CLOCK_TOPIC, WHEEL_SPEEDS, TWIST_TOPIC, POSE_TOPIC, ACCEL_TOPIC, BRAKE_REQUEST,
-               STEERING_ANGLE, PLANT_DIAGNOSTICS, WHEEL_SLIP, BRAKE_TORQUE, SLIP_TARGET,
-               STEERING_CORRECTION)
+STEP_TOPICS = (
+    CLOCK_TOPIC,
+    WHEEL_SPEEDS,
+    TWIST_TOPIC,
+    POSE_TOPIC,
+    ACCEL_TOPIC,
+    BRAKE_REQUEST,
+    STEERING_ANGLE,
+    PLANT_DIAGNOSTICS,
+    WHEEL_SLIP,
+    BRAKE_TORQUE,
+    SLIP_TARGET,
+    STEERING_CORRECTION,
+)
 ALL_TOPICS = STEP_TOPICS + (EVENTS, RUN_STATUS, RUN_CONFIG)
 BY_NAME = {t.name: t for t in ALL_TOPICS}
 
 #: diagnostics/plant layout: yaw (exact; a quaternion does not round-trip a float64), F_z x4,
 #: applied brake torque x4, true slip x4, half-car state x8
-PLANT_DIAGNOSTICS_LAYOUT = (("yaw_rad", 1), ("normal_load_n", 4), ("applied_torque_nm", 4),
-                            ("true_slip", 4), ("suspension", 8))
+PLANT_DIAGNOSTICS_LAYOUT = (
+    ("yaw_rad", 1),
+    ("normal_load_n", 4),
+    ("applied_torque_nm", 4),
+    ("true_slip", 4),
+    ("suspension", 8),
+)
 PLANT_DIAGNOSTICS_SIZE = sum(n for _, n in PLANT_DIAGNOSTICS_LAYOUT)
 
 #: Who must be listening before step 0, per topic (the recorder listens to all): the
 #: readers the schedule names (sim/schedule.py)
-CONSUMERS = {name: tuple(dict.fromkeys(stage.node for stage in sched.STAGES
-                                       for i in stage.inputs if i.topic == name))
-             for name in dict.fromkeys(o for stage in sched.STAGES for o in stage.outputs)}
+CONSUMERS = {
+    name: tuple(
+        dict.fromkeys(stage.node for stage in sched.STAGES for i in stage.inputs if i.topic == name)
+    )
+    for name in dict.fromkeys(o for stage in sched.STAGES for o in stage.outputs)
+}
 #: Who publishes each of the schedule's topics
 PRODUCERS = {o: stage.node for stage in sched.STAGES for o in stage.outputs}
 assert all(BY_NAME[name].publisher == node for name, node in PRODUCERS.items())
@@ -86,16 +106,24 @@ def lockstep_qos():
     fail; keep-last lets the plant carry on with the fallback."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOCKSTEP_HISTORY_DEPTH,
-                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=LOCKSTEP_HISTORY_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
 
 
 def status_qos():
     """Run status and events: reliable and transient-local, so a late joiner still sees them."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=100,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
 
 
 def message_class(type_name: str):

@@ -15,18 +15,18 @@ from __future__ import annotations
 
 import os
 import sys
-from typing import Mapping, MutableMapping, Optional, Sequence
+from collections.abc import Mapping, MutableMapping, Sequence
 
 from ...exit_status import BAD_INPUT, FAILED
 
 #: variables by which a user chooses how DDS discovery reaches other hosts
 DISCOVERY_VARIABLES = (
-    'ROS_AUTOMATIC_DISCOVERY_RANGE',
-    'ROS_LOCALHOST_ONLY',  # deprecated since Jazzy, still honoured as a choice
-    'ROS_STATIC_PEERS',
+    "ROS_AUTOMATIC_DISCOVERY_RANGE",
+    "ROS_LOCALHOST_ONLY",  # deprecated since Jazzy, still honoured as a choice
+    "ROS_STATIC_PEERS",
 )
 
-LOCALHOST = 'LOCALHOST'
+LOCALHOST = "LOCALHOST"
 
 #: valid ROS_DOMAIN_ID values for Fast DDS on Linux (port formula limit)
 MAX_DOMAIN_ID = 232
@@ -34,7 +34,7 @@ MAX_DOMAIN_ID = 232
 
 def user_chose_discovery(environ: Mapping[str, str] = os.environ) -> bool:
     """True when any discovery variable is set to a non-empty value."""
-    return any(environ.get(name, '').strip() for name in DISCOVERY_VARIABLES)
+    return any(environ.get(name, "").strip() for name in DISCOVERY_VARIABLES)
 
 
 def ensure_localhost_discovery(environ: MutableMapping[str, str] = os.environ) -> bool:
@@ -48,13 +48,15 @@ def ensure_localhost_discovery(environ: MutableMapping[str, str] = os.environ) -
     """
     if user_chose_discovery(environ):
         return False
-    environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = LOCALHOST
+    environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = LOCALHOST
     return True
 
 
-def node_environment(domain_id: Optional[int] = None,
-                     base: Optional[Mapping[str, str]] = None,
-                     extra: Optional[Mapping[str, str]] = None) -> dict:
+def node_environment(
+    domain_id: int | None = None,
+    base: Mapping[str, str] | None = None,
+    extra: Mapping[str, str] | None = None,
+) -> dict:
     """Return an environment dict for a child node process.
 
     * starts from ``base`` (default: ``os.environ``), never modifies it;
@@ -72,9 +74,9 @@ def node_environment(domain_id: Optional[int] = None,
     if domain_id is not None:
         domain_id = int(domain_id)
         if not 0 <= domain_id <= MAX_DOMAIN_ID:
-            raise ValueError(f'ROS_DOMAIN_ID must be in 0..{MAX_DOMAIN_ID}, got {domain_id}')
-        env['ROS_DOMAIN_ID'] = str(domain_id)
-    env['PYTHONUNBUFFERED'] = '1'
+            raise ValueError(f"ROS_DOMAIN_ID must be in 0..{MAX_DOMAIN_ID}, got {domain_id}")
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["PYTHONUNBUFFERED"] = "1"
     if extra:
         env.update({str(k): str(v) for k, v in extra.items()})
     return env
@@ -82,10 +84,10 @@ def node_environment(domain_id: Optional[int] = None,
 
 def node_command(module: str, args: Sequence[str] = ()) -> list:
     """``[sys.executable, '-m', module, *args]``: run a module with this interpreter."""
-    return [sys.executable, '-m', module, *map(str, args)]
+    return [sys.executable, "-m", module, *map(str, args)]
 
 
-def bring_up_loopback(name: str = 'lo') -> None:
+def bring_up_loopback(name: str = "lo") -> None:
     """Set the IFF_UP flag of a network interface (needs CAP_NET_ADMIN).
 
     A new network namespace has ``lo`` down; this is ``ip link set lo up``
@@ -97,23 +99,23 @@ def bring_up_loopback(name: str = 'lo') -> None:
 
     siocgifflags, siocsifflags, iff_up = 0x8913, 0x8914, 0x1
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        ifreq = struct.pack('16sh', name.encode(), 0)
-        flags = struct.unpack('16sh', fcntl.ioctl(sock, siocgifflags, ifreq)[:18])[1]
+        ifreq = struct.pack("16sh", name.encode(), 0)
+        flags = struct.unpack("16sh", fcntl.ioctl(sock, siocgifflags, ifreq)[:18])[1]
         if not flags & iff_up:
-            fcntl.ioctl(sock, siocsifflags, struct.pack('16sh', name.encode(), flags | iff_up))
+            fcntl.ioctl(sock, siocsifflags, struct.pack("16sh", name.encode(), flags | iff_up))
 
 
 def _main(argv: Sequence[str]) -> int:
-    if list(argv) == ['lo-up']:
+    if list(argv) == ["lo-up"]:
         try:
             bring_up_loopback()
         except OSError as exc:
-            print(f'abgs_ros.ros.transport.env: cannot bring lo up: {exc}', file=sys.stderr)
+            print(f"abgs_ros.ros.transport.env: cannot bring lo up: {exc}", file=sys.stderr)
             return FAILED
         return 0
-    print('usage: python -m abgs_ros.ros.transport.env lo-up', file=sys.stderr)
+    print("usage: python -m abgs_ros.ros.transport.env lo-up", file=sys.stderr)
     return BAD_INPUT
 
 
-if __name__ == '__main__':
+if __name__ == "__main__":
     sys.exit(_main(sys.argv[1:]))

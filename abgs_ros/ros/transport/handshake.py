@@ -22,6 +22,7 @@ A graph is the nodes of one namespace on one ROS domain.  Before step 0:
 During the run every lockstep node checks now and then that each of its inputs still
 has exactly one publisher; a second one voids the run (exit status 1).
 """
+
 from __future__ import annotations
 
 import json
@@ -40,14 +41,20 @@ from .lockstep import READY_TOPIC, Inbox, deliver_all
 DISCOVERY_SETTLE_S = float(os.environ.get("ABGS_DISCOVERY_SETTLE_S", "0.5"))
 
 #: keys that describe one node, not the run: never compared
-NODE_LOCAL_PREFIXES = ("plant.", "recorder.", "steering_controller.", "slip_controller.",
-                       "use_sim_time")
+NODE_LOCAL_PREFIXES = (
+    "plant.",
+    "recorder.",
+    "steering_controller.",
+    "slip_controller.",
+    "use_sim_time",
+)
 
 
 def where(node) -> str:
     """``namespace /x on ROS_DOMAIN_ID 7``: where a graph lives, for messages."""
-    return (f"namespace {node.get_namespace()} on ROS_DOMAIN_ID "
-            f"{os.environ.get('ROS_DOMAIN_ID', '0')}")
+    return (
+        f"namespace {node.get_namespace()} on ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}"
+    )
 
 
 def _string(payload: dict):
@@ -62,28 +69,33 @@ def check_alone(node, outputs, settle_s: float = DISCOVERY_SETTLE_S) -> None:
     me = (node.get_name(), node.get_namespace())
     twins = sum(1 for entry in node.get_node_names_and_namespaces() if tuple(entry) == me) - 1
     if twins > 0:
-        raise RunFailed(f"another node {node.get_fully_qualified_name()} is running in "
-                        f"{where(node)}: stop it, or start this graph in another namespace "
-                        "(--ros-args -r __ns:=/name) or domain")
+        raise RunFailed(
+            f"another node {node.get_fully_qualified_name()} is running in "
+            f"{where(node)}: stop it, or start this graph in another namespace "
+            "(--ros-args -r __ns:=/name) or domain"
+        )
     for topic in outputs:
         name = node.resolve_topic_name(topic)
         count = node.count_publishers(name)
         if count > 0:
-            raise RunFailed(f"{name} already has {count} publisher(s) in {where(node)} (a graph "
-                            "running there, or a stray node of an earlier run): stop it, or "
-                            "use another namespace or domain")
+            raise RunFailed(
+                f"{name} already has {count} publisher(s) in {where(node)} (a graph "
+                "running there, or a stray node of an earlier run): stop it, or "
+                "use another namespace or domain"
+            )
 
 
 def check_outputs_alone(node, publishers: dict) -> None:
     """RunFailed when a topic this node publishes has a second publisher (a node of
     another graph that started while this one waited)."""
-    crowded = {name: node.count_publishers(node.resolve_topic_name(name))
-               for name in publishers}
+    crowded = {name: node.count_publishers(node.resolve_topic_name(name)) for name in publishers}
     crowded = {name: n for name, n in crowded.items() if n > 1}
     if crowded:
         name, n = next(iter(crowded.items()))
-        raise RunFailed(f"{name} has {n} publishers in {where(node)}: another graph is "
-                        "starting there; stop it, or use another namespace or domain")
+        raise RunFailed(
+            f"{name} has {n} publishers in {where(node)}: another graph is "
+            "starting there; stop it, or use another namespace or domain"
+        )
 
 
 class ReadyBoard:
@@ -91,8 +103,9 @@ class ReadyBoard:
 
     def __init__(self, node):
         self.node = node
-        self.publisher = node.create_publisher(c.message_class(c.STRING), READY_TOPIC.name,
-                                               c.status_qos())
+        self.publisher = node.create_publisher(
+            c.message_class(c.STRING), READY_TOPIC.name, c.status_qos()
+        )
         self.inbox = Inbox(node, (), status=(READY_TOPIC,))
         self._seen: list = []
 
@@ -139,11 +152,16 @@ class RunOffer:
     def __init__(self, node, config: Config, scenario: str, mode: str):
         self.run_id = uuid.uuid4().hex[:12]
         self.payload = {
-            "run_id": self.run_id, "plant": node.get_fully_qualified_name(),
-            "scenario": scenario, "mode": mode, "parameters_sha256": config.sha256(),
-            "parameters": run_parameters(config, scenario, mode)}
-        self.publisher = node.create_publisher(c.message_class(c.STRING), c.RUN_CONFIG.name,
-                                               c.status_qos())
+            "run_id": self.run_id,
+            "plant": node.get_fully_qualified_name(),
+            "scenario": scenario,
+            "mode": mode,
+            "parameters_sha256": config.sha256(),
+            "parameters": run_parameters(config, scenario, mode),
+        }
+        self.publisher = node.create_publisher(
+            c.message_class(c.STRING), c.RUN_CONFIG.name, c.status_qos()
+        )
         self.board = ReadyBoard(node)
         self.node = node
 
@@ -231,15 +249,20 @@ def join_run(node, own: dict, defaults: dict, timeout_s: float) -> Membership:
         time.sleep(0.01)
     plants = inbox.publisher_counts()[c.RUN_CONFIG.name]
     if len(offers) > 1 or plants > 1:
-        raise RunFailed(f"{max(len(offers), plants)} plants offer a run in {where(node)} "
-                        f"(run ids {', '.join(sorted(offers))}): one graph per namespace")
+        raise RunFailed(
+            f"{max(len(offers), plants)} plants offer a run in {where(node)} "
+            f"(run ids {', '.join(sorted(offers))}): one graph per namespace"
+        )
     offer = next(iter(offers.values()))
     theirs = offer["parameters"]
     diff = differences(own, defaults, theirs)
     if diff:
-        text = (f"parameters differ from the plant's ({offer['plant']}): " + "; ".join(diff[:6])
-                + (f"; and {len(diff) - 6} more" if len(diff) > 6 else "")
-                + ". Give this node the plant's values, or none (it adopts the plant's)")
+        text = (
+            f"parameters differ from the plant's ({offer['plant']}): "
+            + "; ".join(diff[:6])
+            + (f"; and {len(diff) - 6} more" if len(diff) > 6 else "")
+            + ". Give this node the plant's values, or none (it adopts the plant's)"
+        )
         board.refuse(offer["run_id"], text)
         raise BadInput(text)
     try:
@@ -248,8 +271,9 @@ def join_run(node, own: dict, defaults: dict, timeout_s: float) -> Membership:
         board.refuse(offer["run_id"], str(exc))
         raise
     _adopt_parameters(node, theirs)
-    return Membership(offer["run_id"], offer, config, board, theirs["run.scenario"],
-                      theirs["run.mode"], inbox)
+    return Membership(
+        offer["run_id"], offer, config, board, theirs["run.scenario"], theirs["run.mode"], inbox
+    )
 
 
 def _adopt_parameters(node, values: dict) -> None:
@@ -272,5 +296,7 @@ def check_inputs(inbox: Inbox, names, node) -> None:
     crowded = {n: counts[n] for n in names if counts.get(n, 0) > 1}
     if crowded:
         listing = ", ".join(f"{n} has {k}" for n, k in crowded.items())
-        raise RunFailed(f"more than one publisher in {where(node)}: {listing} (expected 1; "
-                        "another graph or a stray node): the run is void")
+        raise RunFailed(
+            f"more than one publisher in {where(node)}: {listing} (expected 1; "
+            "another graph or a stray node): the run is void"
+        )

@@ -5,16 +5,17 @@ subscriptions (``take_message``) after waiting on all of them at once.  That is 
 cheapest way rclpy offers to wait for "the next message on each of these inputs",
 and it leaves message order and counting entirely to us.
 """
+
 from __future__ import annotations
 
 import time
 from collections import deque
-from typing import Iterable
+from collections.abc import Iterable
 
 from ...errors import RunFailed
 from . import rclpy_adapter
-from .rclpy_adapter import take
 from .contract import STRING, Topic, lockstep_qos, message_class, status_qos
+from .rclpy_adapter import take
 
 READY_TOPIC = Topic("diagnostics/ready", STRING, "every node", per_step=False)
 
@@ -26,18 +27,26 @@ def _noop(_msg) -> None:  # subscriptions are read with take_message, never by c
 class Inbox:
     """Queues of received messages for a set of topics."""
 
-    def __init__(self, node, topics: Iterable[Topic], raw: bool = False, status: Iterable[Topic] = ()):
+    def __init__(
+        self, node, topics: Iterable[Topic], raw: bool = False, status: Iterable[Topic] = ()
+    ):
         self.node = node
         self.raw = raw
         self.subscriptions = {}
         self.types = {}
         self.queues: dict[str, deque] = {}
-        for topic, qos in [(t, lockstep_qos()) for t in topics] + [(t, status_qos()) for t in status]:
+        for topic, qos in [(t, lockstep_qos()) for t in topics] + [
+            (t, status_qos()) for t in status
+        ]:
             cls = message_class(topic.type_name)
             self.types[topic.name] = cls
-            self.subscriptions[topic.name] = node.create_subscription(cls, topic.name, _noop, qos, raw=raw)
+            self.subscriptions[topic.name] = node.create_subscription(
+                cls, topic.name, _noop, qos, raw=raw
+            )
             self.queues[topic.name] = deque()
-        self._handles = [(name, sub.handle, self.types[name]) for name, sub in self.subscriptions.items()]
+        self._handles = [
+            (name, sub.handle, self.types[name]) for name, sub in self.subscriptions.items()
+        ]
         self._wait_set = rclpy_adapter.WaitSet(self.subscriptions.values(), node.context)
 
     def poll(self) -> int:
@@ -55,8 +64,10 @@ class Inbox:
 
     def wait(self, timeout_s: float, names: Iterable[str] | None = None) -> None:
         """Block until one of ``names`` (default: any) has data or ``timeout_s`` passes."""
-        self._wait_set.wait([handle for name, handle, _ in self._handles
-                             if names is None or name in names], timeout_s)
+        self._wait_set.wait(
+            [handle for name, handle, _ in self._handles if names is None or name in names],
+            timeout_s,
+        )
 
     def take_step(self, names: Iterable[str], timeout_s: float) -> dict:
         """One message from each of ``names``; those missing after ``timeout_s`` are absent.

@@ -1,5 +1,6 @@
 """The plant's and controllers' values as serialized messages, and back (float64 both
 ways, so nothing is rounded on the wire).  See cdr.py for why bytes, not objects."""
+
 from __future__ import annotations
 
 import math
@@ -17,7 +18,9 @@ def controller_messages(s: Sensors, period_ns: int) -> dict[str, bytes]:
     t = s.step * period_ns
     return {
         "wheel_speeds": cdr.encode_array(s.wheel_speeds),
-        "vehicle/twist": cdr.encode_twist(t, "base_link", (s.twist[0], s.twist[1], 0.0), (0.0, 0.0, s.twist[2])),
+        "vehicle/twist": cdr.encode_twist(
+            t, "base_link", (s.twist[0], s.twist[1], 0.0), (0.0, 0.0, s.twist[2])
+        ),
         "driver/brake_request": cdr.encode_array(s.brake_request),
         "driver/steering_angle": cdr.encode_float64(s.steering_angle),
     }
@@ -31,9 +34,12 @@ def recorder_messages(s: Sensors, period_ns: int) -> dict[str, bytes]:
     assert len(diagnostics) == PLANT_DIAGNOSTICS_SIZE
     return {
         "/clock": cdr.encode_clock(t),
-        "vehicle/pose": cdr.encode_pose(t, "odom", (s.pose[0], s.pose[1], 0.0),
-                                        (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))),
-        "vehicle/accel": cdr.encode_twist(t, "base_link", (s.accel[0], s.accel[1], 0.0), (0.0, 0.0, s.accel[2])),
+        "vehicle/pose": cdr.encode_pose(
+            t, "odom", (s.pose[0], s.pose[1], 0.0), (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+        ),
+        "vehicle/accel": cdr.encode_twist(
+            t, "base_link", (s.accel[0], s.accel[1], 0.0), (0.0, 0.0, s.accel[2])
+        ),
         "diagnostics/plant": cdr.encode_array(diagnostics, "value"),
     }
 
@@ -57,10 +63,14 @@ scalar_value = cdr.decode_float64
 
 #: the schedule's values on the wire: topic -> (bytes -> value, value -> bytes)
 CODECS = {
-    sched.WHEEL_SPEEDS: (wheel_values, array), sched.BRAKE_REQUEST: (wheel_values, array),
-    sched.TWIST: (twist_tuple, None), sched.STEERING_ANGLE: (scalar_value, scalar),
-    sched.BRAKE_TORQUE: (wheel_values, array), sched.WHEEL_SLIP: (wheel_values, array),
-    sched.SLIP_TARGET: (wheel_values, array), sched.STEERING_CORRECTION: (scalar_value, scalar),
+    sched.WHEEL_SPEEDS: (wheel_values, array),
+    sched.BRAKE_REQUEST: (wheel_values, array),
+    sched.TWIST: (twist_tuple, None),
+    sched.STEERING_ANGLE: (scalar_value, scalar),
+    sched.BRAKE_TORQUE: (wheel_values, array),
+    sched.WHEEL_SLIP: (wheel_values, array),
+    sched.SLIP_TARGET: (wheel_values, array),
+    sched.STEERING_CORRECTION: (scalar_value, scalar),
 }
 
 

@@ -15,6 +15,7 @@ things rclpy does not promise to keep:
 drives both and fails loudly when the installed rclpy is not one of
 :data:`TESTED_RCLPY_VERSIONS`, so an upgrade is a decision, not an accident.
 """
+
 from __future__ import annotations
 
 #: rclpy releases (major.minor) these internals were checked against
@@ -32,13 +33,21 @@ def check() -> None:
     try:
         impl = _implementation()
     except ImportError as exc:
-        raise RuntimeError(f"rclpy has no implementation singleton any more ({exc}): "
-                           "abgs_ros/ros/transport/rclpy_adapter.py needs updating") from None
-    missing = [name for name in ("clear_entities", "add_subscription", "wait")
-               if not hasattr(getattr(impl, "WaitSet", None), name)]
+        raise RuntimeError(
+            f"rclpy has no implementation singleton any more ({exc}): "
+            "abgs_ros/ros/transport/rclpy_adapter.py needs updating"
+        ) from None
+    missing = [
+        name
+        for name in ("clear_entities", "add_subscription", "wait")
+        if not hasattr(getattr(impl, "WaitSet", None), name)
+    ]
     if missing:
-        raise RuntimeError("rclpy's WaitSet lacks " + ", ".join(missing)
-                           + ": abgs_ros/ros/transport/rclpy_adapter.py needs updating")
+        raise RuntimeError(
+            "rclpy's WaitSet lacks "
+            + ", ".join(missing)
+            + ": abgs_ros/ros/transport/rclpy_adapter.py needs updating"
+        )
 
 
 class WaitSet:
@@ -46,8 +55,9 @@ class WaitSet:
 
     def __init__(self, subscriptions, context):
         self._handles = [sub.handle for sub in subscriptions]
-        self._wait_set = _implementation().WaitSet(len(self._handles), 0, 0, 0, 0, 0,
-                                                   context.handle)
+        self._wait_set = _implementation().WaitSet(
+            len(self._handles), 0, 0, 0, 0, 0, context.handle
+        )
 
     def wait(self, handles, timeout_s: float) -> None:
         """Block until one of ``handles`` has data or ``timeout_s`` passes."""
