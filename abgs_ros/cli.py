@@ -18,6 +18,7 @@ from . import shutdown
 from .cliargs import Parser, name_list, number
 from .errors import AbgsError, BadInput, Interrupted, RunFailed, io_error
 from .exit_status import FAILED, INTERRUPTED
+from .outputs import DirectoryLock, check_writable_dir, write_text_atomic
 
 # numba, numpy and the configuration load lazily (in the commands): the stop signals'
 # handlers are then in place before the slow imports, not after them
@@ -40,9 +41,6 @@ def parse_override(text: str):
     from .model.params import parse_override as parse
 
     return parse(text)
-
-
-from .outputs import DirectoryLock, check_writable_dir, write_text_atomic
 
 
 class UsageError(BadInput):
@@ -88,9 +86,12 @@ def summary_line(m: dict) -> str:
     if m.get("stopping_distance_m") is not None:
         body = (
             f"stopped in {m['stopping_distance_m']:.2f} m, {m['stopping_time_s']:.2f} s "
-            f"(mean {m['mean_decel_mps2']:.2f} m/s^2); ideal {m['ideal_stopping_distance_m']:.2f} m, "
-            f"oracle {m['oracle_stopping_distance_m']:.2f} m, efficiency {m['braking_efficiency']:.3f}; "
-            f"path deviation {m['path_deviation_m']:.3f} m, heading change {m['heading_change_deg']:.2f} deg"
+            f"(mean {m['mean_decel_mps2']:.2f} m/s^2); "
+            f"ideal {m['ideal_stopping_distance_m']:.2f} m, "
+            f"oracle {m['oracle_stopping_distance_m']:.2f} m, "
+            f"efficiency {m['braking_efficiency']:.3f}; "
+            f"path deviation {m['path_deviation_m']:.3f} m, "
+            f"heading change {m['heading_change_deg']:.2f} deg"
         )
     elif "stopped" in m and m.get("ideal_stopping_distance_m") is not None:
         body = f"did not stop within {m['sim_time_s']:.1f} s"
@@ -418,7 +419,7 @@ def build_parser() -> argparse.ArgumentParser:
     config_args(p)
     p.set_defaults(func=cmd_scenarios)
 
-    for name, (module, help_text) in FORWARDED.items():
+    for name, (_module, help_text) in FORWARDED.items():
         sub.add_parser(name, help=help_text, add_help=False)  # listed in --help; main() dispatches
     return parser
 

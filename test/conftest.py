@@ -116,7 +116,7 @@ class Spawner:
         captured = {}
         for name in ("stdout", "stderr"):
             if name not in kwargs:
-                f = tempfile.TemporaryFile()
+                f = tempfile.TemporaryFile()  # noqa: SIM115 - closed by Spawner.close
                 self._files.append(f)
                 kwargs[name] = captured[name] = f
         proc = subprocess.Popen([str(c) for c in cmd], env=env, start_new_session=True, **kwargs)
@@ -274,3 +274,43 @@ def clean_fastdds_shm(shm_dir: Path = SHM_DIR, min_age_s: float = 2.0) -> list:
 
 def pytest_sessionfinish(session, exitstatus):
     clean_fastdds_shm()
+
+
+# ----------------------------------------------------------- fault battery
+# (test_faults.py, test_faults_io.py; the data is in faults_support.py)
+@pytest.fixture(scope="module")
+def fx(tmp_path_factory) -> Path:
+    """The fixture files the fault cases name as {fx}/NAME."""
+    from faults_support import BIG_BYTES, FILES, PARAMS
+
+    root = tmp_path_factory.mktemp("faults")
+    for name, data in FILES.items():
+        (root / name).write_bytes(data)
+    line = b"# " + b"x" * 1021 + b"\n"
+    valid = (PARAMS + "    vehicle: {mass_kg: 1500.0}\n").encode()
+    (root / "big.yaml").write_bytes(valid + line * (BIG_BYTES // len(line)))
+    (root / "dir").mkdir()
+    return root
+
+
+@pytest.fixture
+def tripwires(monkeypatch):
+    """Everything that would start work raises WorkStarted (a refusal came too late)."""
+    from faults_support import WorkStarted
+
+    import abgs_ros.control.tuning as tuning
+    import abgs_ros.ros.tools.bench as bench
+    import abgs_ros.ros.tools.topic_tool as topic_tool
+    import abgs_ros.sim.engine as engine
+    from abgs_ros import cli
+
+    def trip(*_args, **_kwargs):
+        raise WorkStarted("the work started before the input was refused")
+
+    monkeypatch.setattr(cli, "ensure_compiled", trip)
+    monkeypatch.setattr(engine, "run_inprocess", trip)
+    monkeypatch.setattr(bench, "measure", trip)
+    monkeypatch.setattr(tuning, "analytic_ultimate", trip)
+    monkeypatch.setattr(tuning, "ziegler_nichols", trip)
+    monkeypatch.setattr(tuning, "relay", trip)
+    monkeypatch.setattr(topic_tool, "_Session", trip)

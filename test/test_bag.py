@@ -322,7 +322,8 @@ _RECORDER = textwrap.dedent("""
         writer.add_topic("/driver/steering_angle", "std_msgs/msg/Float64")
         for k in range(400):
             # a serialized std_msgs/Float64: CDR little-endian encapsulation header, float64
-            writer.write("/driver/steering_angle", bytes([0, 1, 0, 0]) + struct.pack("<d", k), k * 1000)
+            data = bytes([0, 1, 0, 0]) + struct.pack("<d", k)  # CDR header, float64
+            writer.write("/driver/steering_angle", data, k * 1000)
             if k == 299:
                 writer.flush()
         os.kill(os.getpid(), getattr(signal, sys.argv[2]))

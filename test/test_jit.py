@@ -19,7 +19,8 @@ def test_interpreted_run_equals_the_compiled_one(tmp_path):
     )
     env = dict(os.environ, ABGS_NO_JIT="1")
     script = (
-        "import json, sys; from abgs_ros import jit; from abgs_ros.model.params import load_config; "
+        "import json, sys; from abgs_ros import jit; "
+        "from abgs_ros.model.params import load_config; "
         "from abgs_ros.sim.engine import run_inprocess; assert not jit.JIT; "
         "r = run_inprocess(load_config(), 'straight_dry', 'abs'); "
         "json.dump(r.series.rows, open(sys.argv[1], 'w'))"

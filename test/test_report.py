@@ -1,4 +1,5 @@
-"""abgs report and the compare charts: valid, readable PNGs; report.md numbers are metrics.json's."""
+"""abgs report and the compare charts: valid, readable PNGs; report.md numbers are
+metrics.json's."""
 
 import json
 import struct

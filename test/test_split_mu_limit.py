@@ -35,7 +35,8 @@ MAX_SIDESLIP_RAD = math.radians(10.0)
 
 
 def _state(model, speed, z):
-    """Steady state at ``speed``: z = (s_x FL, FR, RL, RR, steer, sideslip, a_x, a_y); yaw rate 0."""
+    """Steady state at ``speed``: z = (s_x FL, FR, RL, RR, steer, sideslip, a_x, a_y);
+    yaw rate 0."""
     sx, delta, beta = z[:4], z[4], z[5]
     y = [0.0] * STATE_SIZE
     y[X] = 100.0  # on the split surface

@@ -89,7 +89,7 @@ def test_static_loads_sum_and_braking_transfer():
 def test_wheel_never_spins_backwards():
     config, m = model()
     y = m.initial_state(25.0)
-    for k in range(3000):
+    for _k in range(3000):
         y = m.advance(y, [1500.0] * 4, 0.0, 0.001)
         assert min(y[OMEGA : OMEGA + 4]) >= 0.0
     assert max(y[OMEGA : OMEGA + 4]) == 0.0  # locked by the brake

@@ -2,8 +2,10 @@
 
 With per-axle stiffness 2 C_af and 2 C_ar (Eq. 13-16, I_zz for the paper's I_yy)::
 
-    v_y' = 2 C_af delta / m - (2 C_af + 2 C_ar) / (m V_x) v_y + ((2 C_ar l_r - 2 C_af l_f) / (m V_x) - V_x) r
-    r'   = [2 l_f C_af delta + (2 C_ar l_r - 2 C_af l_f) / V_x v_y - (2 C_af l_f^2 + 2 C_ar l_r^2) / V_x r] / I_zz
+    v_y' = 2 C_af delta / m - (2 C_af + 2 C_ar) / (m V_x) v_y
+           + ((2 C_ar l_r - 2 C_af l_f) / (m V_x) - V_x) r
+    r'   = [2 l_f C_af delta + (2 C_ar l_r - 2 C_af l_f) / V_x v_y
+            - (2 C_af l_f^2 + 2 C_ar l_r^2) / V_x r] / I_zz
 
 and the steady state r_ss = V delta / (L + K_us V^2),
 K_us = m (l_r C_ar - l_f C_af) / (2 L C_af C_ar)  (Rajamani ch. 3; Gillespie ch. 6).

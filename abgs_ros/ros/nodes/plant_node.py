@@ -111,7 +111,8 @@ class Plant:
     def start(self) -> None:
         expected = self.expected_subscribers()
         self.node.get_logger().info(
-            f"run {self.run_id}: {self.scenario}/{self.mode}; waiting for {sorted(self.wait_for) or 'nobody'}"
+            f"run {self.run_id}: {self.scenario}/{self.mode}; "
+            f"waiting for {sorted(self.wait_for) or 'nobody'}"
         )
         self.offer.publish()
         inputs = [n for n, who in CONTROLLERS.items() if who in self.wait_for]

@@ -2,8 +2,9 @@
 
 Measures, one after the other so they do not compete for the cores: the raw rclpy
 round trip between two processes (ping-pong with a reused wait set, as the nodes
-wait; the median over five process pairs), the graph's wall time per lockstep step on straight_dry at 1 kHz control, their
-ratio, the graph's real-time factor, and the in-process engine's real-time factor.
+wait; the median over five process pairs), the graph's wall time per lockstep step
+on straight_dry at 1 kHz control, their ratio, the graph's real-time factor, and the
+in-process engine's real-time factor.
 Ratios measured in one run are what to compare; absolute times on a shared machine
 are noise.
 """

@@ -203,7 +203,8 @@ def run_graph(
     env = node_environment(domain_id)
     if log is not None:
         log(
-            f"graph in namespace {namespace or '/'} on ROS_DOMAIN_ID {env.get('ROS_DOMAIN_ID', '0')}"
+            f"graph in namespace {namespace or '/'} "
+            f"on ROS_DOMAIN_ID {env.get('ROS_DOMAIN_ID', '0')}"
         )
     sc = config.scenario(scenario)
     if timeout_s is None:

@@ -70,10 +70,7 @@ def replay(
     wait_for_subscribers: int = 0,
     wait_timeout_s: float = 30.0,
 ) -> int:
-    from rclpy.duration import Duration
     from rclpy.qos import HistoryPolicy, ReliabilityPolicy
-
-    from ..transport import cdr
 
     reader = BagReader(bag)
     info = reader.topics()
@@ -101,50 +98,65 @@ def replay(
         else None
     )
     time.sleep(discovery_s)  # let subscribers that already run match the new publishers
-    if wait_for_subscribers > 0:
-        deadline = time.monotonic() + wait_timeout_s
-        while any(p.get_subscription_count() < wait_for_subscribers for p in pubs.values()):
-            if time.monotonic() > deadline:
-                short = sorted(
-                    t for t, p in pubs.items() if p.get_subscription_count() < wait_for_subscribers
-                )
-                log(
-                    f"replay: error: after {wait_timeout_s:g} s, fewer than {wait_for_subscribers} "
-                    f"subscribers on {', '.join(short)}"
-                )
-                return FAILED
-            time.sleep(0.01)
-    total = 0
+    if wait_for_subscribers > 0 and not _wait_for_subscribers(
+        pubs, wait_for_subscribers, wait_timeout_s, log
+    ):
+        return FAILED
     while True:
-        start_wall = time.monotonic()
-        first_ns = None
-        last_clock = None
-        sent = 0
-        for message in reader.messages(list(selected)):
-            if first_ns is None:
-                first_ns = message.log_time_ns
-            if rate > 0:
-                due = start_wall + (message.log_time_ns - first_ns) / 1e9 / rate
-                delay = due - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-            if clock_pub is not None and message.log_time_ns != last_clock:
-                clock_pub.publish(cdr.encode_clock(message.log_time_ns))
-                last_clock = message.log_time_ns
-            pubs[message.topic].publish(message.data)
-            sent += 1
-        for pub in pubs.values():
-            pub.wait_for_all_acked(Duration(seconds=10))
-        total += sent
-        log(
-            f"replay: {sent} messages on {len(pubs)} topics in {time.monotonic() - start_wall:.3f} s "
-            f"(rate {rate:g}{', synthesized /clock' if synthesize_clock else ''})"
-        )
-        for problem in reader.problems:
-            log(f"replay: the bag is incomplete: {problem}")
+        _publish_once(reader, selected, pubs, clock_pub, rate, log)
         if not loop:
             return 0
         reader = BagReader(bag)
+
+
+def _wait_for_subscribers(pubs: dict, count: int, timeout_s: float, log) -> bool:
+    """True once every publisher has ``count`` subscribers; False (said) after the timeout."""
+    deadline = time.monotonic() + timeout_s
+    while any(p.get_subscription_count() < count for p in pubs.values()):
+        if time.monotonic() > deadline:
+            short = sorted(t for t, p in pubs.items() if p.get_subscription_count() < count)
+            log(
+                f"replay: error: after {timeout_s:g} s, fewer than {count} "
+                f"subscribers on {', '.join(short)}"
+            )
+            return False
+        time.sleep(0.01)
+    return True
+
+
+def _publish_once(reader, selected: dict, pubs: dict, clock_pub, rate: float, log) -> int:
+    """Every selected message of the bag once, paced by its log time; returns the count."""
+    from rclpy.duration import Duration
+
+    from ..transport import cdr
+
+    start_wall = time.monotonic()
+    first_ns = None
+    last_clock = None
+    sent = 0
+    for message in reader.messages(list(selected)):
+        if first_ns is None:
+            first_ns = message.log_time_ns
+        if rate > 0:
+            due = start_wall + (message.log_time_ns - first_ns) / 1e9 / rate
+            delay = due - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        if clock_pub is not None and message.log_time_ns != last_clock:
+            clock_pub.publish(cdr.encode_clock(message.log_time_ns))
+            last_clock = message.log_time_ns
+        pubs[message.topic].publish(message.data)
+        sent += 1
+    for pub in pubs.values():
+        pub.wait_for_all_acked(Duration(seconds=10))
+    log(
+        f"replay: {sent} messages on {len(pubs)} topics "
+        f"in {time.monotonic() - start_wall:.3f} s "
+        f"(rate {rate:g}{', synthesized /clock' if clock_pub is not None else ''})"
+    )
+    for problem in reader.problems:
+        log(f"replay: the bag is incomplete: {problem}")
+    return sent
 
 
 def _ros_main(argv: list[str]) -> int:
