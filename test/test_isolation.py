@@ -10,34 +10,12 @@ import time
 
 import pytest
 from conftest import python_cmd
+from test_graph import physics  # what a graph run must share with the in-process one
 
 from abgs_ros.model.params import load_config
+from abgs_ros.ros.tools.launcher import MODULES
 from abgs_ros.sim.engine import run_inprocess
 from abgs_ros.sim.metrics import compute_metrics
-
-NOT_PHYSICS = {
-    "engine",
-    "wall_time_s",
-    "real_time_factor",
-    "messages",
-    "fallbacks",
-    "events",
-    "missing_messages",
-    "logs",
-    "median_step_us",
-    "run_id",
-    "namespace",
-}
-MODULES = {
-    "plant": "abgs_ros.ros.nodes.plant_node",
-    "slip_controller": "abgs_ros.ros.nodes.slip_controller_node",
-    "steering_controller": "abgs_ros.ros.nodes.steering_controller_node",
-    "recorder": "abgs_ros.ros.nodes.recorder_node",
-}
-
-
-def physics(metrics: dict) -> dict:
-    return {k: v for k, v in metrics.items() if k not in NOT_PHYSICS}
 
 
 def reference(scenario: str, mode: str, overrides=None) -> dict:

@@ -73,7 +73,7 @@ def stop_and_check(proc, signals, expected_status, settle_s=15.0):
     return err.strip().splitlines()
 
 
-GRAPH_CASES = [
+STOP_CASES = [
     ("sigterm", [signal.SIGTERM], 143),
     ("sigint", [signal.SIGINT], 130),
     ("double_sigint", [signal.SIGINT, signal.SIGINT], 130),
@@ -81,7 +81,7 @@ GRAPH_CASES = [
 ]
 
 
-@pytest.mark.parametrize("name, signals, status", GRAPH_CASES, ids=[c[0] for c in GRAPH_CASES])
+@pytest.mark.parametrize("name, signals, status", STOP_CASES, ids=[c[0] for c in STOP_CASES])
 def test_graph_run_stops_cleanly(spawn, ros_domain, tmp_path, name, signals, status):
     out = tmp_path / "run"
     proc = spawn(
@@ -106,8 +106,8 @@ def test_graph_run_stops_cleanly(spawn, ros_domain, tmp_path, name, signals, sta
     assert seen == sum(counts.values())
 
 
-@pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_inprocess_run_stops_and_writes_nothing(spawn, tmp_path, sig, status):
+@pytest.mark.parametrize("name, signals, status", STOP_CASES, ids=[c[0] for c in STOP_CASES])
+def test_inprocess_run_stops_and_writes_nothing(spawn, tmp_path, name, signals, status):
     out = tmp_path / "run"
     # 300 s without braking: tens of seconds of wall time, so the signal comes mid-run
     proc = spawn(
@@ -128,8 +128,8 @@ def test_inprocess_run_stops_and_writes_nothing(spawn, tmp_path, sig, status):
     )
     time.sleep(4.0)
     assert proc.poll() is None, proc.err()
-    lines = stop_and_check(proc, [sig], status)
-    assert lines == [f"abgs: interrupted by {sig.name}"]
+    lines = stop_and_check(proc, signals, status)
+    assert lines == [f"abgs: interrupted by {signals[0].name}"]
     assert not (out / "metrics.json").exists() and not (out / "timeseries.csv").exists()
 
 
@@ -150,12 +150,13 @@ def test_killed_abgs_takes_its_nodes_along(spawn, ros_domain, tmp_path):
     assert BagReader(out).message_counts()["/clock"] > 0  # the recorder closed it on SIGTERM
 
 
-def test_compare_stops_its_workers(spawn, tmp_path):
+@pytest.mark.parametrize("name, signals, status", STOP_CASES, ids=[c[0] for c in STOP_CASES])
+def test_compare_stops_its_workers(spawn, tmp_path, name, signals, status):
     proc = spawn(python_cmd(*ABGS, "compare", "--jobs", "2", "--out", tmp_path / "cmp"))
     wait_for(lambda: len(descendants(proc.pid)) >= 2, 60, "the workers")
     time.sleep(2.0)
-    lines = stop_and_check(proc, [signal.SIGTERM], 143)
-    assert lines == ["abgs: interrupted by SIGTERM"]
+    lines = stop_and_check(proc, signals, status)
+    assert lines == [f"abgs: interrupted by {signals[0].name}"]
     assert not (tmp_path / "cmp" / "compare.md").exists()
     assert not list((tmp_path / "cmp").glob("*/.*.tmp-*"))  # no temporary file left
 
@@ -174,11 +175,11 @@ def clock_bag(path: Path, seconds: int) -> Path:
     return path
 
 
-@pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_replay_ends_quietly(spawn, ros_domain, tmp_path, sig, status):
+@pytest.mark.parametrize("name, signals, status", STOP_CASES, ids=[c[0] for c in STOP_CASES])
+def test_replay_ends_quietly(spawn, ros_domain, tmp_path, name, signals, status):
     bag = clock_bag(tmp_path / "bag", seconds=20)
     proc = spawn(python_cmd(*ABGS, "replay", bag, "--rate", "0.5"), env=ros_domain)
     time.sleep(4.0)
     assert proc.poll() is None, proc.err()
-    stop_and_check(proc, [sig], status)
+    stop_and_check(proc, signals, status)
     assert "error" not in proc.err()
