@@ -222,9 +222,10 @@ def pid_of(module: str, parent: int) -> int:
     raise LookupError(module)
 
 
-def test_a_recorder_that_falls_behind_fails_the_run(spawn, ros_domain, tmp_path):
-    """Stopped for 3 s (3000 steps, more than the 2000 of history): the bag cannot hold
-    the run, so no metrics.json and exit status 1, never 'did not stop' with status 0."""
+def test_a_recorder_that_falls_behind_is_exact_or_fails(spawn, ros_domain, tmp_path):
+    """Stopped for 3 s (3000 steps, more than the 2000 of history): either nothing was
+    lost and the run is exact, or no metrics.json and exit status 1; never a short
+    'did not stop' with status 0."""
     import os
     import signal
 
@@ -239,6 +240,11 @@ def test_a_recorder_that_falls_behind_fails_the_run(spawn, ros_domain, tmp_path)
     time.sleep(3.0)
     os.kill(recorder, signal.SIGCONT)
     status, _, err = finish(run)
+    if status == 0:  # DDS held the backlog: then every message is there and every number right
+        metrics = json.loads((out / "metrics.json").read_text())
+        assert physics(metrics) == physics(reference("split_mu", "integrated"))
+        assert not metrics["missing_messages"] and not metrics["fallbacks"]
+        return
     assert status == 1, err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not (out / "metrics.json").exists()
