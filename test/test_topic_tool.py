@@ -121,7 +121,9 @@ def test_list_shows_topics_and_types(spawn, ros_domain, publisher):
     lines = out.splitlines()
     assert f"{WHEELS} [std_msgs/msg/Float64MultiArray]" in lines
     assert f"{FAST} [std_msgs/msg/Float64]" in lines
-    rc, out, err = finish(spawn(topic_cmd("list"), env=ros_domain))
+    # the plain listing; discovery gets the same time (the default spin is short for a
+    # loaded two-core machine)
+    rc, out, err = finish(spawn(topic_cmd("list", "--spin-time", "1.5"), env=ros_domain))
     assert rc == 0, err
     assert WHEELS in out.splitlines()
 
