@@ -121,11 +121,16 @@ def test_list_shows_topics_and_types(spawn, ros_domain, publisher):
     lines = out.splitlines()
     assert f"{WHEELS} [std_msgs/msg/Float64MultiArray]" in lines
     assert f"{FAST} [std_msgs/msg/Float64]" in lines
-    # the plain listing; discovery gets the same time (the default spin is short for a
-    # loaded two-core machine)
-    rc, out, err = finish(spawn(topic_cmd("list", "--spin-time", "1.5"), env=ros_domain))
-    assert rc == 0, err
+    # the plain listing: asked again until discovery has found the publisher (a new
+    # participant on a loaded two-core machine may take a few seconds to hear it)
+    deadline = time.monotonic() + RUN_TIMEOUT_S
+    while True:
+        rc, out, err = finish(spawn(topic_cmd("list", "--spin-time", "1.5"), env=ros_domain))
+        assert rc == 0, err
+        if WHEELS in out.splitlines() or time.monotonic() > deadline:
+            break
     assert WHEELS in out.splitlines()
+    assert all(not line.endswith("]") for line in out.splitlines())  # no types without -t
 
 
 def test_echo_unknown_topic_exits_2_with_one_line(spawn, ros_domain):
