@@ -18,11 +18,11 @@ from . import shutdown
 from .cliargs import Parser, name_list, number
 from .errors import AbgsError, BadInput, Interrupted, RunFailed, io_error
 from .exit_status import FAILED, INTERRUPTED
-from .outputs import DirectoryLock, check_writable_dir, write_text_atomic
+from .model.schema import MODES  # light: math and dataclasses only
+from .outputs import TEMPORARY_GLOB, DirectoryLock, check_writable_dir, write_text_atomic
 
 # numba, numpy and the configuration load lazily (in the commands): the stop signals'
 # handlers are then in place before the slow imports, not after them
-MODES = ("none", "abs", "steer", "integrated")  # model/params.py MODES (test_cli checks)
 
 
 def ensure_compiled(say) -> None:
@@ -252,7 +252,7 @@ def _compare_results(jobs: list, workers: int):
         pool.join()
         # a worker killed mid-write leaves its temporary file (outputs.temporary_name)
         for job in jobs:
-            for temp in Path(job[5]).glob(".*.tmp-*"):
+            for temp in Path(job[5]).glob(TEMPORARY_GLOB):
                 temp.unlink(missing_ok=True)
 
 

@@ -19,6 +19,10 @@ from .errors import RunFailed, io_error
 NAME_MAX = 255  # bytes of one path component on Linux file systems
 
 
+#: what every temporary name matches (for clearing up after a killed writer)
+TEMPORARY_GLOB = ".*.tmp-*"
+
+
 def temporary_name(path: Path) -> Path:
     """``.NAME.tmp-PID`` beside ``path``: hidden, and never taken for the output itself."""
     suffix = f".tmp-{os.getpid()}"

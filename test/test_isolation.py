@@ -210,16 +210,14 @@ def pid_of(module: str, parent: int) -> int:
     """The pid of the node process running ``module`` under the launcher ``parent``."""
     from pathlib import Path
 
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                cmdline = (entry / "cmdline").read_bytes().split(b"\0")
-                stat = (entry / "stat").read_text()
-            except OSError:
-                continue
-            ppid = int(stat[stat.rindex(")") + 2 :].split()[1])
-            if ppid == parent and module.encode() in cmdline:
-                return int(entry.name)
+    from test_signals import descendants  # the one /proc walk of the tests
+
+    for pid in descendants(parent):
+        try:
+            if module.encode() in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0"):
+                return pid
+        except OSError:
+            continue
     raise LookupError(module)
 
 

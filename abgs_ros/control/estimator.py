@@ -111,6 +111,24 @@ class CurveFits:
             for row, ok in zip(self.fitted.tolist(), self.has_fit, strict=True)
         ]
 
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The sums and fit state in the order the compiled kernels take them
+        (:func:`_add_samples`, ``slip_kernel.learn``): s11, s12, s1y, s22, s2y, syy,
+        weight, grid, fitted, has_fit, resets."""
+        return (
+            self.s11,
+            self.s12,
+            self.s1y,
+            self.s22,
+            self.s2y,
+            self.syy,
+            self.weight,
+            self.grid,
+            self.fitted,
+            self.has_fit,
+            self.resets,
+        )
+
     def add(self, slips, lateral_slips, speeds, mus, usable) -> None:
         """One sample per wheel: longitudinal slip s_x, lateral slip s_y, wheel speed and the
         longitudinal force coefficient F_x / F_z = mu(s) s_x / s (combined slip).  Wheels
@@ -118,7 +136,7 @@ class CurveFits:
         A sample that the wheel's current fit predicts worse than ``estimator_reset_error``
         restarts that wheel's fit (the road changed under it)."""
         sample = np.array((slips, lateral_slips, speeds, mus, usable), dtype=np.float64)
-        _add_samples(
+        _add_samples(  # arguments spelled out: mypy counts them against numba's stub
             self.s11,
             self.s12,
             self.s1y,

@@ -209,28 +209,13 @@ class SlipController:
             return
         f = self.fits
         c, w, g = self.config_vector, self.wheel_state.copy(), self.state.copy()
-        arrays = [
-            a.copy()
-            for a in (
-                f.s11,
-                f.s12,
-                f.s1y,
-                f.s22,
-                f.s2y,
-                f.syy,
-                f.weight,
-                f.grid,
-                f.fitted,
-                f.has_fit,
-                f.resets,
-            )
-        ]
+        arrays = [a.copy() for a in f.arrays()]
         k.step(
             c,
             w,
             g,
             self.curves.copy(),
-            arrays[9],
+            arrays[9],  # has_fit
             np.full(4, 100.0),
             np.array([25.0, 0.0, 0.0]),
             np.full(4, 100.0),
@@ -259,22 +244,7 @@ class SlipController:
         publishing the command, so the estimator's work is off the lockstep's
         critical path.  Either way the numbers are the same."""
         f = self.fits
-        k.learn(
-            self.config_vector,
-            self.wheel_state,
-            self.state,
-            f.s11,
-            f.s12,
-            f.s1y,
-            f.s22,
-            f.s2y,
-            f.syy,
-            f.weight,
-            f.grid,
-            f.fitted,
-            f.has_fit,
-            f.resets,
-        )
+        k.learn(self.config_vector, self.wheel_state, self.state, *f.arrays())
 
     def step(
         self,

@@ -28,7 +28,7 @@ from typing import Any
 
 import yaml
 
-from .schema import ConfigError, ParamSpec
+from .schema import MODES, ConfigError, ParamSpec
 from .schema_control import CONTROL_SPECS
 from .schema_plant import PLANT_SPECS, SCENARIO_SPECS, SURFACE_SPECS
 from .sections import (
@@ -80,7 +80,6 @@ MAX_PARAMETER_FILE_BYTES = 1 << 20
 #: aliases can make a small file expand into millions of keys; the schema has a few hundred
 MAX_PARAMETERS = 100_000
 CONFIG_FILES = ("vehicle.yaml", "surfaces.yaml", "controllers.yaml", "scenarios.yaml")
-MODES = ("none", "abs", "steer", "integrated")
 
 #: the keys with a fixed name (the others are ``surfaces.NAME.x`` and ``scenarios.NAME.x``)
 FIXED_SPECS: tuple[ParamSpec, ...] = (*PLANT_SPECS, *CONTROL_SPECS)

@@ -16,6 +16,10 @@ from typing import Any
 
 from ..errors import BadInput
 
+#: the controller modes (run.mode), here so the abgs command can name them without
+#: loading the model
+MODES = ("none", "abs", "steer", "integrated")
+
 
 class ConfigError(BadInput, ValueError):
     """A configuration problem; ``str()`` is one line naming the key and what is allowed."""
