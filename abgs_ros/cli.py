@@ -21,6 +21,11 @@ from .exit_status import FAILED, INTERRUPTED
 from .model.schema import MODES  # light: math and dataclasses only
 from .outputs import TEMPORARY_GLOB, DirectoryLock, check_writable_dir, write_text_atomic
 
+#: the graph engine's layouts (ros/tools/launcher.py LAYOUTS; named here so that the
+#: command line is built without importing the launcher)
+LAYOUT_NAMES = ("composed", "split", "processes")
+DEFAULT_LAYOUT = LAYOUT_NAMES[0]
+
 # numba, numpy and the configuration load lazily (in the commands): the stop signals'
 # handlers are then in place before the slow imports, not after them
 
@@ -114,17 +119,20 @@ def run_one(
     progress=None,
     write_series: bool = True,
     namespace: str | None = None,
+    layout: str = DEFAULT_LAYOUT,
 ) -> dict:
     """Run one scenario in one mode; write metrics.json (and the series or bag) to ``out``,
-    which no other run may use meanwhile (outputs.DirectoryLock)."""
+    which no other run may use meanwhile (outputs.DirectoryLock).  ``namespace`` and
+    ``layout``: the graph engine's (ros/tools/launcher.py)."""
     import contextlib
 
     config.scenario(scenario)  # validates the name before anything starts
+    graph = {"namespace": namespace, "layout": layout}
     with DirectoryLock(out, "run") if out is not None else contextlib.nullcontext():
-        return _run_one(config, scenario, mode, engine, out, progress, write_series, namespace)
+        return _run_one(config, scenario, mode, engine, out, progress, write_series, graph)
 
 
-def _run_one(config, scenario, mode, engine, out, progress, write_series, namespace) -> dict:
+def _run_one(config, scenario, mode, engine, out, progress, write_series, graph) -> dict:
     from .sim.metrics import compute_metrics
 
     # here, once: the graph's nodes and compare's workers then load them from the cache
@@ -140,8 +148,8 @@ def _run_one(config, scenario, mode, engine, out, progress, write_series, namesp
             scenario,
             mode,
             out,
-            namespace=namespace,
             log=say if progress is not None else None,
+            **graph,
         )
     from .sim.engine import run_inprocess
 
@@ -170,6 +178,17 @@ def _run_one(config, scenario, mode, engine, out, progress, write_series, namesp
     return metrics
 
 
+def layout_arg(p) -> None:
+    p.add_argument(
+        "--layout",
+        default=DEFAULT_LAYOUT,
+        choices=LAYOUT_NAMES,
+        help="graph engine: how the four nodes share processes: composed (one process, "
+        "the fastest; the default), split (plant and controllers / recorder), "
+        "processes (one each, as ros2 run gives)",
+    )
+
+
 # ----------------------------------------------------------------- commands
 def cmd_run(args) -> int:
     config = _config(args)
@@ -189,6 +208,7 @@ def cmd_run(args) -> int:
         out,
         progress,
         namespace=getattr(args, "namespace", None),
+        layout=args.layout,
     )
     if progress:
         sys.stderr.write("\n")
@@ -220,10 +240,12 @@ def _compare_job(job):
     take other constructor arguments than their message and do not unpickle)."""
     from .errors import AbgsError
 
-    files, overrides, scenario, mode, engine, out = job
+    files, overrides, scenario, mode, engine, layout, out = job
     try:
         config = load_config(files, overrides)
-        return run_one(config, scenario, mode, engine, out, write_series=engine == "inprocess")
+        return run_one(
+            config, scenario, mode, engine, out, write_series=engine == "inprocess", layout=layout
+        )
     except Interrupted:
         raise  # the command's to report, not this run's
     except AbgsError as exc:
@@ -310,7 +332,9 @@ def cmd_compare(args) -> int:
     files = [Path(f) for f in args.params_file] if args.params_file else None
     overrides = _overrides(args.set)
     jobs = [
-        (files, overrides, s, m, args.engine, out / f"{s}-{m}") for s in scenarios for m in modes
+        (files, overrides, s, m, args.engine, args.layout, out / f"{s}-{m}")
+        for s in scenarios
+        for m in modes
     ]
     ensure_compiled(
         lambda text: print(text, file=sys.stderr, flush=True)
@@ -394,6 +418,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="graph engine: ROS namespace of the nodes (default: a fresh "
         "/abgs_<hex> per run, so runs on one domain never mix; '/' for none)",
     )
+    layout_arg(p)
     config_args(p)
     p.set_defaults(func=cmd_run)
 
@@ -405,6 +430,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--modes", type=name_list, help="comma-separated (default: none,abs,steer,integrated)"
     )
     p.add_argument("--engine", default="inprocess", choices=("inprocess", "graph"))
+    layout_arg(p)
     p.add_argument("--out")
     p.add_argument(
         "--jobs",

@@ -1,7 +1,9 @@
-"""The node graph against the in-process engine, and its failure behaviour.
+"""The node graph against the in-process engine, and its failure behaviour, in every
+layout (composed: one process; split: the lockstep / the recorder; processes: one
+each).
 
-Each test starts the four nodes as processes on a ROS domain of its own; the
-launcher kills every process it started, also when a test fails.
+Each test starts the graph on a ROS domain of its own; the launcher kills every
+process it started, also when a test fails.
 """
 
 import json
@@ -59,22 +61,39 @@ def physics(metrics: dict) -> dict:
     return {k: v for k, v in metrics.items() if k not in NOT_PHYSICS}
 
 
+LAYOUTS = ("composed", "split", "processes")
+
+
 @pytest.fixture(scope="module")
-def straight_dry_run(config, tmp_path_factory):
-    out = tmp_path_factory.mktemp("graph") / "straight_dry"
-    return out, run_graph(config, "straight_dry", "integrated", out, domain_id=domain())
+def layout_runs(config, tmp_path_factory):
+    """straight_dry / integrated once in each layout: {layout: (bag directory, metrics)}."""
+    runs = {}
+    for layout in LAYOUTS:
+        out = tmp_path_factory.mktemp(f"graph_{layout}") / "straight_dry"
+        runs[layout] = (
+            out,
+            run_graph(config, "straight_dry", "integrated", out, domain_id=domain(), layout=layout),
+        )
+    return runs
 
 
-def test_graph_equals_inprocess_bit_for_bit(config, straight_dry_run):
-    out, graph = straight_dry_run
+@pytest.fixture(scope="module")
+def straight_dry_run(layout_runs):
+    return layout_runs["composed"]
+
+
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_graph_equals_inprocess_bit_for_bit(config, layout_runs, layout):
+    out, graph = layout_runs[layout]
     result, reference = inprocess(config, "straight_dry", "integrated")
     assert physics(graph) == physics(reference)
     bag_rows = np.asarray(series_from_bag(out, config).rows)
     assert np.array_equal(bag_rows, np.asarray(result.series.rows))
 
 
-def test_nothing_lost(config, straight_dry_run):
-    out, graph = straight_dry_run
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_nothing_lost(config, layout_runs, layout):
+    out, graph = layout_runs[layout]
     steps = graph["steps"]
     for name in STEP_NAMES:
         assert graph["messages"][name] == steps, name
@@ -82,6 +101,7 @@ def test_nothing_lost(config, straight_dry_run):
     assert {n: summary[n] for n in STEP_NAMES} == {n: steps for n in STEP_NAMES}
     meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["storage_identifier"] == "mcap"
+    assert meta["custom_data"]["abgs_status"] == "complete"
     listed = {
         t["topic_metadata"]["name"]: (t["topic_metadata"]["type"], t["message_count"])
         for t in meta["topics_with_message_count"]
@@ -109,6 +129,21 @@ def test_every_message_decodes_with_mcap_ros2(straight_dry_run):
     assert clock_ns == sorted(clock_ns) and len(set(clock_ns)) == len(clock_ns)
 
 
+def test_every_layout_records_the_same_messages(layout_runs):
+    """Same payloads, same log times, topic by topic: the layout is not in the bag."""
+
+    def messages(path):
+        per_topic = {}
+        for m in BagReader(path).messages():
+            per_topic.setdefault(m.topic, []).append((m.log_time_ns, m.data))
+        return {k: v for k, v in per_topic.items() if k in STEP_NAMES}
+
+    composed = messages(layout_runs["composed"][0])
+    assert set(composed) == set(STEP_NAMES)
+    for layout in LAYOUTS[1:]:
+        assert messages(layout_runs[layout][0]) == composed, layout
+
+
 def test_two_runs_give_identical_payloads(config, straight_dry_run, tmp_path):
     out, _ = straight_dry_run
     again = tmp_path / "again"
@@ -123,7 +158,15 @@ def test_two_runs_give_identical_payloads(config, straight_dry_run, tmp_path):
     assert payloads(out) == payloads(again)
 
 
-def test_any_start_order(config, tmp_path):
+@pytest.mark.parametrize(
+    "layout, late",
+    [
+        ("processes", ("slip_controller", "steering_controller")),
+        ("split", ("lockstep",)),
+        ("split", ("recorder",)),
+    ],
+)
+def test_any_start_order(config, tmp_path, layout, late):
     result, reference = inprocess(config, "split_mu", "integrated")
     graph = run_graph(
         config,
@@ -131,12 +174,8 @@ def test_any_start_order(config, tmp_path):
         "integrated",
         tmp_path / "late",
         domain_id=domain(),
-        start_delays_s={
-            "plant": 0.0,
-            "recorder": 0.0,
-            "slip_controller": 2.0,
-            "steering_controller": 2.0,
-        },
+        start_delays_s=dict.fromkeys(late, 2.0),
+        layout=layout,
     )
     assert physics(graph) == physics(reference)
 
@@ -191,6 +230,7 @@ def test_killed_slip_controller_falls_back(config, tmp_path):
         domain_id=dom,
         on_started=kill_when_braking,
         namespace="/",
+        layout="processes",
     )
     assert killed.is_set()
     fallbacks = graph["fallbacks"]

@@ -203,6 +203,12 @@ class BagWriter:
                 if self._close_request is not None:
                     self.close(*self._close_request)
 
+    def write_many(self, topic: str, messages: list, first_log_time_ns: int, step_ns: int) -> None:
+        """Append messages of one topic at log times ``first + i * step`` (a recorder's
+        batch of one topic's steps)."""
+        for i, data in enumerate(messages):
+            self.write(topic, data, first_log_time_ns + i * step_ns)
+
     def flush(self) -> None:
         """End the chunk in progress and push everything written so far to the OS."""
         with self._lock:

@@ -27,6 +27,7 @@ from ..transport.lockstep import (
     wait_until,
 )
 from ..transport.messages import decode, encode
+from ..transport.rclpy_adapter import raw_publisher, take
 
 IDLE_WAIT_S = 0.2
 #: steps between two checks that each input still has exactly one publisher
@@ -54,7 +55,13 @@ class ControllerLoop:
             name: node.create_publisher(c.message_class(c.BY_NAME[name].type_name), name, qos)
             for name in stage.outputs
         }
+        self._publish = {name: raw_publisher(pub) for name, pub in self.pubs.items()}
         self.required = list(stage.current)
+        by_name = {
+            name: (sub.handle, self.inbox.types[name])
+            for name, sub in self.inbox.subscriptions.items()
+        }
+        self._current = [(name, *by_name[name]) for name in self.required]
         self.delayed = list(stage.delayed)
         self.before_start = {i.topic: i.before_start for i in stage.inputs}
         self.input_timeout_s = input_timeout_s
@@ -64,25 +71,29 @@ class ControllerLoop:
         self.finished_steps: int | None = None
         self.steps = 0
         self.string_type = c.message_class(c.STRING)
+        self._expected = self.expected_subscribers()
 
     def expected_subscribers(self) -> dict[str, int]:
         return {name: len(c.CONSUMERS.get(name, ())) + 1 for name in self.pubs}  # + the recorder
 
-    def start(self) -> None:
-        expected = self.expected_subscribers()
-        names = self.required + self.delayed
-
-        def matched() -> bool:
-            self.membership.check()
-            return publishers_matched(self.pubs, expected) and subscriptions_matched(
-                self.inbox, names
-            )
-
-        wait_until(
-            matched, self.startup_timeout_s, f"{self.node.get_name()}'s topics to match their peers"
+    def matched(self) -> bool:
+        """Every output and input matched its peers (RunFailed when the run is off)."""
+        self.membership.check()
+        return publishers_matched(self.pubs, self._expected) and subscriptions_matched(
+            self.inbox, self.required + self.delayed
         )
-        check_inputs(self.inbox, names, self.node)
+
+    def begin(self) -> None:
+        check_inputs(self.inbox, self.required + self.delayed, self.node)
         self.membership.ready()
+
+    def start(self) -> None:
+        wait_until(
+            self.matched,
+            self.startup_timeout_s,
+            f"{self.node.get_name()}'s topics to match their peers",
+        )
+        self.begin()
 
     def _status(self) -> None:
         queue = self.inbox.queues[c.RUN_STATUS.name]
@@ -105,48 +116,93 @@ class ControllerLoop:
         counts = self.inbox.publisher_counts()
         return all(counts[n] == 0 for n in self.required)
 
-    def run(self) -> int:
-        self.start()
+    def take_current(self, timeout_s: float) -> dict | None:
+        """The messages of this step's current inputs, or None (what came is kept)."""
+        queues = self.inbox.queues
+        got = {}
+        for name, handle, cls in self._current:  # the usual step: each is there, in order
+            if queues[name]:
+                break
+            data = take(handle, cls, True)
+            if data is None:
+                break
+            got[name] = data
+        else:
+            return got
+        for name, data in got.items():
+            queues[name].append(data)
+        got = self.inbox.take_step(self.required, timeout_s, poll_all=False)
+        if len(got) == len(self.required):
+            return got
+        for name, msg in got.items():
+            queues[name].appendleft(msg)
+        return None
+
+    def done(self) -> bool:
+        """No step to serve now: True once the run is over (the plant finished, or fell
+        back on this controller); RunFailed when the plant left without finishing."""
+        self.inbox.poll()  # the run status too: stepping takes only the inputs
+        self._status()
         inbox = self.inbox
-        while True:
-            got = inbox.take_step(self.required, IDLE_WAIT_S)
-            if len(got) < len(self.required):
-                # nothing of a step yet: put back what came, look at the run status
-                for name, msg in got.items():
-                    inbox.queues[name].appendleft(msg)
-                self._status()
-                if self.finished_steps is not None and (
-                    self.steps >= self.finished_steps
-                    or not any(inbox.queues[n] for n in self.required)
-                ):  # the plant fell back
-                    deliver_all(self.pubs.values(), 10.0)
-                    return 0
-                if self.finished_steps is None and self._plant_gone():
-                    raise RunFailed(
-                        f"the plant left run {self.membership.run_id} at step "
-                        f"{self.steps} without finishing it"
+        if self.finished_steps is not None and (
+            self.steps >= self.finished_steps or not any(inbox.queues[n] for n in self.required)
+        ):
+            deliver_all(self.pubs.values(), 10.0)
+            return True
+        if self.finished_steps is None and self._plant_gone():
+            raise RunFailed(
+                f"the plant left run {self.membership.run_id} at step "
+                f"{self.steps} without finishing it"
+            )
+        return False
+
+    def step(self, got: dict) -> None:
+        """One step from its current inputs ``got``: take the delayed ones, compute,
+        publish, then the work that may wait (``after_publish``)."""
+        values = {name: decode(name, data) for name, data in got.items()}
+        if self.delayed:
+            self._delayed_values(values)
+        publish = self._publish
+        for name, value in self.stepper.step(values).items():
+            publish[name](encode(name, value))
+        self.steps += 1
+        if self.steps % CROWD_CHECK_STEPS == 0:
+            check_inputs(self.inbox, self.required, self.node)
+        if self.stepper.after_publish is not None:
+            self.stepper.after_publish()
+
+    def producer_lost(self, node: str) -> None:
+        """Node ``node`` is gone for good: its last values stand in from now on (what
+        waiting ``input_timeout_s`` finds out for a producer in another process)."""
+        for name in self.delayed:
+            if c.PRODUCERS[name] == node and name not in self.lost:
+                self.lost.add(name)
+                self.node.get_logger().warning(f"{node} is gone: carrying on without {name}")
+
+    def _delayed_values(self, values: dict) -> None:
+        """The delayed inputs' values of step k - 1 (their defaults at step 0)."""
+        wanted = [n for n in self.delayed if n not in self.lost] if self.steps > 0 else []
+        if wanted:
+            extra = self.inbox.take_step(wanted, self.input_timeout_s, poll_all=False)
+            for name in wanted:
+                if name in extra:
+                    self.last[name] = extra[name]
+                else:
+                    self.lost.add(name)
+                    self.node.get_logger().warning(
+                        f"no {name} within {self.input_timeout_s:g} s: carrying on without it"
                     )
-                continue
-            wanted = [n for n in self.delayed if n not in self.lost] if self.steps > 0 else []
-            if wanted:
-                extra = inbox.take_step(wanted, self.input_timeout_s)
-                for name in wanted:
-                    if name in extra:
-                        self.last[name] = extra[name]
-                    else:
-                        self.lost.add(name)
-                        self.node.get_logger().warning(
-                            f"no {name} within {self.input_timeout_s:g} s: carrying on without it"
-                        )
-            values = {name: decode(name, data) for name, data in got.items()}
-            for name in self.delayed:
-                values[name] = (
-                    decode(name, self.last[name]) if name in self.last else self.before_start[name]
-                )
-            for name, value in self.stepper.step(values).items():
-                self.pubs[name].publish(encode(name, value))
-            self.steps += 1
-            if self.steps % CROWD_CHECK_STEPS == 0:
-                check_inputs(self.inbox, self.required, self.node)
-            if self.stepper.after_publish is not None:
-                self.stepper.after_publish()
+        for name in self.delayed:
+            values[name] = (
+                decode(name, self.last[name]) if name in self.last else self.before_start[name]
+            )
+
+    def run(self) -> int:
+        """The controller alone in its process: serve steps until the run is over."""
+        self.start()
+        while True:
+            got = self.take_current(IDLE_WAIT_S)
+            if got is not None:
+                self.step(got)
+            elif self.done():
+                return 0

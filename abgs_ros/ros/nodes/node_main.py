@@ -19,45 +19,53 @@ from ..transport.env import ensure_localhost_discovery
 
 def run_node(name: str, body: Callable, argv: list[str] | None = None) -> int:
     """Create node ``name`` with use_sim_time and call ``body(node)``; map errors to statuses."""
+    return run_nodes(name, (name,), lambda nodes: body(nodes[name]), argv)
+
+
+def run_nodes(label: str, names, body: Callable, argv: list[str] | None = None) -> int:
+    """Create the nodes ``names`` in one context (one process, one DDS participant),
+    each with use_sim_time, and call ``body({name: node})``; errors become one line
+    ``label: error: ...`` and an exit status."""
     ensure_localhost_discovery()
-    shutdown.install(name)
-    node = None
+    shutdown.install(label)
+    nodes: dict = {}
     try:
         import rclpy
         from rclpy.parameter import Parameter
         from rclpy.signals import SignalHandlerOptions
 
-        args = sys.argv if argv is None else [name, *argv]
+        args = sys.argv if argv is None else [label, *argv]
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        node = rclpy.create_node(
-            name, parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)]
-        )
-        return int(body(node) or 0)
+        for name in names:
+            nodes[name] = rclpy.create_node(
+                name, parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)]
+            )
+        return int(body(nodes) or 0)
     except Interrupted as exc:
-        print(f"{name}: stopped: {exc}", file=sys.stderr)
+        print(f"{label}: stopped: {exc}", file=sys.stderr)
         return exc.exit_status
     except AbgsError as exc:
-        print(f"{name}: error: {exc}", file=sys.stderr)
+        print(f"{label}: error: {exc}", file=sys.stderr)
         return exc.exit_status
     except OSError as exc:
         from ...errors import io_error
 
-        print(f"{name}: error: {io_error(exc)}", file=sys.stderr)
+        print(f"{label}: error: {io_error(exc)}", file=sys.stderr)
         return FAILED
     except RuntimeError as exc:  # rclpy's own failures (a bad --ros-args, a dead context)
-        print(f"{name}: error: {exc}", file=sys.stderr)
+        print(f"{label}: error: {exc}", file=sys.stderr)
         return FAILED
     finally:
         shutdown.ignore_further()
-        _close(node)
+        _close(list(nodes.values()))
         shutdown.restore()
 
 
-def _close(node) -> None:
+def _close(nodes) -> None:
     import rclpy
 
     try:
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

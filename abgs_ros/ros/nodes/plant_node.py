@@ -13,12 +13,19 @@ import json
 import statistics
 import sys
 import time
+from contextlib import contextmanager
 
 from ...errors import Interrupted, RunFailed
 from ...sim.plant import PlantSession
 from ...sim.schedule import ACT, SENSE
 from ..transport import contract as c
-from ..transport.handshake import RunOffer, check_alone, check_inputs, check_outputs_alone
+from ..transport.handshake import (
+    DISCOVERY_SETTLE_S,
+    RunOffer,
+    check_alone,
+    check_inputs,
+    check_outputs_alone,
+)
 from ..transport.lockstep import (
     Inbox,
     deliver_all,
@@ -27,6 +34,7 @@ from ..transport.lockstep import (
     wait_until,
 )
 from ..transport.messages import NS, controller_messages, decode, recorder_messages
+from ..transport.rclpy_adapter import raw_publisher
 from .node_main import run_node
 from .node_params import declare_config
 
@@ -40,6 +48,7 @@ PLANT_TOPICS = tuple(c.BY_NAME[name] for name in SENSE.outputs) + (
 )
 #: the act stage's inputs and the node each comes from
 CONTROLLERS = {i.topic: c.PRODUCERS[i.topic] for i in ACT.inputs}
+COMMANDS = tuple(CONTROLLERS)
 #: steps between two checks that each input still has exactly one publisher
 CROWD_CHECK_STEPS = 1024
 
@@ -57,7 +66,12 @@ EXTRA_PARAMETERS = {
 
 
 class Plant:
-    def __init__(self, node):
+    """The plant's stages (sense, act) and its side of the run handshake.
+
+    ``settle_s`` is how long its start-up check listens to the ROS graph (a node
+    composed with others in one process shares their discovery: once is enough)."""
+
+    def __init__(self, node, settle_s: float = DISCOVERY_SETTLE_S):
         self.node = node
         declared = declare_config(node, EXTRA_PARAMETERS)
         self.config, run = declared.config, declared.run
@@ -65,6 +79,7 @@ class Plant:
         check_alone(
             node,
             [t.name for t in PLANT_TOPICS] + [c.EVENTS.name, c.RUN_STATUS.name, c.RUN_CONFIG.name],
+            settle_s,
         )
         self.session = PlantSession(self.config, self.scenario)
         self.fallback_timeout_s = float(run["plant.fallback_timeout_s"])
@@ -76,6 +91,7 @@ class Plant:
             t.name: node.create_publisher(c.message_class(t.type_name), t.name, qos)
             for t in PLANT_TOPICS
         }
+        self._publish = {name: raw_publisher(pub) for name, pub in self.pubs.items()}
         self.events_pub = node.create_publisher(
             c.message_class(c.STRING), c.EVENTS.name, c.status_qos()
         )
@@ -87,6 +103,11 @@ class Plant:
         self.run_id = self.offer.run_id
         self.lost: set[str] = set()  # controllers replaced by their fallback
         self.events: list[dict] = []
+        self._opened = False
+        self._expected = self.expected_subscribers()
+        self._inputs = [n for n, who in CONTROLLERS.items() if who in self.wait_for]
+        self._clock = time.perf_counter
+        self._step_wall_s: list[float] = []
 
     def _string(self, payload: dict):
         msg = c.message_class(c.STRING)()
@@ -108,36 +129,63 @@ class Plant:
             expected[topic.name] = len(consumers) + recorder
         return expected
 
-    def start(self) -> None:
-        expected = self.expected_subscribers()
+    def open(self) -> None:
+        """Offer the run (once): the other nodes join it from this offer."""
+        if self._opened:
+            return
+        self._opened = True
         self.node.get_logger().info(
             f"run {self.run_id}: {self.scenario}/{self.mode}; "
             f"waiting for {sorted(self.wait_for) or 'nobody'}"
         )
         self.offer.publish()
-        inputs = [n for n, who in CONTROLLERS.items() if who in self.wait_for]
 
-        def all_ready() -> bool:
-            check_outputs_alone(self.node, self.pubs)  # a second plant that started late
-            return (
-                self.wait_for <= self.offer.answers()
-                and publishers_matched(self.pubs, expected)
-                and subscriptions_matched(self.inbox, inputs)
-            )
-
-        wait_until(
-            all_ready, self.startup_timeout_s, "the controllers and the recorder (ready handshake)"
+    def matched(self) -> bool:
+        """Every awaited peer answered ready and every topic matched (RunFailed on a
+        refusal or a second plant)."""
+        self.open()
+        check_outputs_alone(self.node, self.pubs)  # a second plant that started late
+        return (
+            self.wait_for <= self.offer.answers()
+            and publishers_matched(self.pubs, self._expected)
+            and subscriptions_matched(self.inbox, self._inputs)
         )
-        check_inputs(self.inbox, inputs, self.node)
+
+    def begin(self) -> None:
+        check_inputs(self.inbox, self._inputs, self.node)
         self.offer.board.announce(self.run_id)
 
-    def commands(self) -> tuple[list[float], float]:
-        """The controllers' commands of this step, or their fallbacks."""
-        waiting = [n for n, who in CONTROLLERS.items() if who not in self.lost]
-        got = self.inbox.take_step(waiting, self.fallback_timeout_s)
+    def start(self) -> None:
+        wait_until(
+            self.matched,
+            self.startup_timeout_s,
+            "the controllers and the recorder (ready handshake)",
+        )
+        self.begin()
+
+    def fall_back(self, who: str) -> None:
+        """Replace controller ``who`` by its fallback for the rest of the run."""
+        self.lost.add(who)
+        for name in (n for n, w in CONTROLLERS.items() if w == who):
+            self.event(
+                kind="fallback",
+                controller=who,
+                topic=name,
+                fallback="driver request" if name == c.BRAKE_TORQUE.name else "no correction",
+                reason=f"no {name} within {self.fallback_timeout_s:g} s",
+            )
+
+    def commands(self, timeout_s: float) -> tuple[list[float], float]:
+        """The controllers' commands of this step, or their fallbacks (a controller
+        silent for ``timeout_s`` is replaced for the rest of the run)."""
+        lost = self.lost
+        waiting = [n for n, who in CONTROLLERS.items() if who not in lost] if lost else COMMANDS
+        got = self.inbox.take_step(waiting, timeout_s)
         for name, who in CONTROLLERS.items():
             queue = self.inbox.queues[name]
-            if who in self.lost:
+            if not queue and name in got:
+                continue  # the usual step: one command, nothing more
+            if who in lost:
                 queue.clear()  # a lost controller's late messages belong to no step
             elif queue:
                 self.event(
@@ -149,21 +197,15 @@ class Plant:
                 )
                 queue.clear()
             if who not in self.lost and name not in got:
-                self.lost.add(who)
-                fallback = "driver request" if name == c.BRAKE_TORQUE.name else "no correction"
-                self.event(
-                    kind="fallback",
-                    controller=who,
-                    topic=name,
-                    fallback=fallback,
-                    reason=f"no {name} within {self.fallback_timeout_s:g} s",
-                )
-        torque = self.session.fallback_brake()
+                self.fall_back(who)
+        torque = None
         if c.BRAKE_TORQUE.name in got:
             try:
                 torque = decode(c.BRAKE_TORQUE.name, got[c.BRAKE_TORQUE.name])
             except ValueError as exc:
                 self.event(kind="rejected_command", topic=c.BRAKE_TORQUE.name, reason=str(exc))
+        if torque is None:
+            torque = self.session.fallback_brake()
         correction = (
             decode(c.STEERING_CORRECTION.name, got[c.STEERING_CORRECTION.name])
             if c.STEERING_CORRECTION.name in got
@@ -171,10 +213,11 @@ class Plant:
         )
         return torque, correction
 
-    def run(self) -> int:
-        self.start()
+    @contextmanager
+    def guard(self):
+        """What a stop or a blocked publish means for a run this plant drives."""
         try:
-            return self._loop()
+            yield
         except Interrupted as exc:
             # tell the others, so a graph started by hand does not wait for us
             self.status_pub.publish(
@@ -200,34 +243,54 @@ class Plant:
                 f"stalled node): {exc}"
             ) from None
 
-    def _loop(self) -> int:
-        session = self.session
-        inputs = [n for n, who in CONTROLLERS.items() if who in self.wait_for]
+    def run(self) -> int:
+        """The plant alone in its process: the lockstep over topics."""
+        self.start()
+        with self.guard():
+            self.begin_stepping()
+            while True:
+                self.sense()
+                if self.act(self.fallback_timeout_s):
+                    break
+            self.end_stepping()
+        return 0
+
+    def begin_stepping(self) -> None:
         self.status_pub.publish(
             self._string({"state": "running", "steps": 0, "run_id": self.run_id})
         )
         self.node.get_logger().info(f"run {self.run_id}: {c.STEPPING}")  # the launcher reads it
-        clock = time.perf_counter
-        started = previous = clock()
-        step_wall_s = []
-        while True:
-            sensors = session.sensors(diagnostics=False)
-            for name, data in controller_messages(sensors, self.period_ns).items():
-                self.pubs[name].publish(data)  # the controllers start on these ...
-            session.add_diagnostics(sensors)
-            for name, data in recorder_messages(sensors, self.period_ns).items():
-                self.pubs[name].publish(data)  # ... while these go to the recorder
-            torque, correction = self.commands()
-            if session.finished:
-                break
-            session.advance(torque, correction)
-            if session.step_index % CROWD_CHECK_STEPS == 0:
-                check_inputs(self.inbox, inputs, self.node)
-            now = clock()
-            step_wall_s.append(now - previous)
-            previous = now
-        wall = clock() - started
+        self._started = self._previous = self._clock()
+
+    def sense(self) -> None:
+        """The sense stage: publish step k's sensors, then what only the recorder reads."""
+        session, publish = self.session, self._publish
+        sensors = session.sensors(diagnostics=False)
+        for name, data in controller_messages(sensors, self.period_ns).items():
+            publish[name](data)  # the controllers start on these ...
+        session.add_diagnostics(sensors)
+        for name, data in recorder_messages(sensors, self.period_ns).items():
+            publish[name](data)  # ... while these go to the recorder
+
+    def act(self, timeout_s: float) -> bool:
+        """The act stage: take the commands, integrate to t_(k+1); True when finished."""
+        session = self.session
+        torque, correction = self.commands(timeout_s)
+        if session.finished:
+            return True
+        session.advance(torque, correction)
+        if session.step_index % CROWD_CHECK_STEPS == 0:
+            check_inputs(self.inbox, self._inputs, self.node)
+        now = self._clock()
+        self._step_wall_s.append(now - self._previous)
+        self._previous = now
+        return False
+
+    def end_stepping(self) -> None:
+        session = self.session
+        wall = self._clock() - self._started
         steps = session.step_index + 1
+        step_wall_s = self._step_wall_s
         self.status_pub.publish(
             self._string(
                 {
@@ -246,7 +309,6 @@ class Plant:
         self.node.get_logger().info(
             f"finished: {steps} steps, {session.time_s:.3f} s simulated in {wall:.2f} s"
         )
-        return 0
 
 
 def main(argv: list[str] | None = None) -> int:

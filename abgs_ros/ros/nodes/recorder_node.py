@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 from rclpy.serialization import deserialize_message
@@ -19,9 +20,10 @@ from rclpy.serialization import deserialize_message
 from ... import shutdown
 from ...errors import Interrupted, RunFailed
 from ...io.bag import BagWriter, qos_profiles_yaml
+from ...io.bag_sink import BagSink
 from ...outputs import DirectoryLock, write_text_atomic
 from ..transport import contract as c
-from ..transport.handshake import check_alone, check_inputs, join_run
+from ..transport.handshake import DISCOVERY_SETTLE_S, check_alone, check_inputs, join_run
 from ..transport.lockstep import Inbox, subscriptions_matched, wait_until
 from ..transport.messages import NS
 from .node_main import run_node
@@ -45,7 +47,12 @@ EXTRA_PARAMETERS = {
 
 
 class Recorder:
-    def __init__(self, node):
+    """The recorder's side of the run: start-up handshake, batches written as they
+    come (``drain``), and the end (``wind_down``: the last messages, then the bag's
+    summary and metrics.json).  ``settle_s``: see Plant; ``offload``: write the bag
+    from a helper process (io/bag_sink.py), for a recorder composed with the plant."""
+
+    def __init__(self, node, settle_s: float = DISCOVERY_SETTLE_S, offload: bool = False):
         self.node = node
         declared = declare_config(node, EXTRA_PARAMETERS)
         run = declared.run
@@ -61,14 +68,19 @@ class Recorder:
         self.drain_timeout_s = float(run["recorder.drain_timeout_s"])
         self.startup_timeout_s = float(run["recorder.startup_timeout_s"])
         self.batch_period_s = float(run["recorder.batch_period_s"])
-        check_alone(node, ())
+        check_alone(node, (), settle_s)
         # the plant's configuration, never this node's defaults: metrics describe the run
-        self.membership = join_run(node, declared.values, declared.defaults, self.startup_timeout_s)
+        self.membership = join_run(
+            node, declared.values, declared.defaults, self.startup_timeout_s, settle_s
+        )
         self.config = self.membership.config
         self.scenario, self.mode = self.membership.scenario, self.membership.mode
         self.period_ns = round(self.config.sim.control_period_s * NS)
         self.inbox = Inbox(node, c.STEP_TOPICS, raw=True, status=(c.EVENTS, c.RUN_STATUS))
-        self.writer = BagWriter(self.out, overwrite=True)
+        # a recorder sharing the lockstep's thread writes through a helper process
+        writer = BagSink if offload else BagWriter
+        self.writer = writer(self.out, overwrite=True)
+        self._send = getattr(self.writer, "send", lambda: None)
         for topic in c.STEP_TOPICS:
             self.writer.add_topic(
                 self.bag_name(topic.name),
@@ -81,6 +93,7 @@ class Recorder:
                 topic.type_name,
                 qos_profiles_yaml(100, durability="transient_local"),
             )
+        self._names = [t.name for t in c.STEP_TOPICS]
         self.counts = {t.name: 0 for t in c.ALL_TOPICS}
         self._record_offer()
         self.status: dict = {}
@@ -106,17 +119,17 @@ class Recorder:
             return self._drain()
 
     def _drain(self) -> int:
-        self.inbox.poll()
         n = 0
         for topic in c.STEP_TOPICS:
-            queue = self.inbox.queues[topic.name]
-            while queue:
-                data = queue.popleft()
-                self.writer.write(
-                    self.bag_name(topic.name), data, self.counts[topic.name] * self.period_ns
+            batch = self.inbox.take_all(topic.name)
+            if batch:
+                first = self.counts[topic.name]
+                self.writer.write_many(
+                    self.bag_name(topic.name), batch, first * self.period_ns, self.period_ns
                 )
-                self.counts[topic.name] += 1
-                n += 1
+                self.counts[topic.name] = first + len(batch)
+                n += len(batch)
+        self.inbox.poll()  # events and status: after the steps they follow
         now_ns = max(self.counts[c.CLOCK_TOPIC.name] - 1, 0) * self.period_ns
         for topic in (c.EVENTS, c.RUN_STATUS):
             queue = self.inbox.queues[topic.name]
@@ -135,7 +148,8 @@ class Recorder:
                 f"the plant stopped the run at step {self.status.get('steps')}: "
                 f"{self.status.get('reason')}"
             )
-        check_inputs(self.inbox, [t.name for t in c.STEP_TOPICS], self.node)
+        self._send()
+        check_inputs(self.inbox, self._names, self.node)
         return n
 
     def complete(self) -> bool:
@@ -146,28 +160,19 @@ class Recorder:
             and all(self.counts[t.name] >= steps for t in c.STEP_TOPICS)
         )
 
-    def run(self) -> int:
-        names = [t.name for t in c.STEP_TOPICS]
+    def matched(self) -> bool:
+        self.membership.check()
+        return subscriptions_matched(self.inbox, self._names)
+
+    def begin(self) -> None:
+        check_inputs(self.inbox, self._names, self.node)
+        self.membership.ready()
+
+    @contextmanager
+    def guard(self):
+        """A stopped or failed run still leaves a readable bag that says so."""
         try:
-
-            def matched() -> bool:
-                self.membership.check()
-                return subscriptions_matched(self.inbox, names)
-
-            wait_until(matched, self.startup_timeout_s, "every publisher of the graph")
-            check_inputs(self.inbox, names, self.node)
-            self.membership.ready()
-            finished_at = None
-            while not self.complete():
-                # batches, not a wake-up per message: the recorder is not in the lockstep,
-                # and on two cores every wake-up it saves is time the loop gets back
-                self.drain()
-                time.sleep(self.batch_period_s)
-                if self.status.get("state") == "finished":
-                    finished_at = finished_at or time.monotonic()
-                    if time.monotonic() - finished_at > self.drain_timeout_s:
-                        break  # a controller died: record what came and say what is missing
-            self.drain()
+            yield
         except Interrupted:
             self._close_incomplete("interrupted")
             raise
@@ -181,7 +186,31 @@ class Recorder:
             except OSError:
                 pass
             raise failure from None
+
+    def run(self) -> int:
+        """The recorder alone in its process: take batches until the run is complete."""
+        with self.guard():
+            wait_until(self.matched, self.startup_timeout_s, "every publisher of the graph")
+            self.begin()
+            # batches, not a wake-up per message: the recorder is not in the lockstep,
+            # and on two cores every wake-up it saves is time the loop gets back
+            self.wind_down(lambda: time.sleep(self.batch_period_s))
         return self.finish(interrupted=False)
+
+    def wind_down(self, pause, plant_ended: bool = False) -> None:
+        """Drain until the run is complete, ``pause()`` between batches; at most
+        ``drain_timeout_s`` after the plant finished (a dead controller's topics never
+        complete).  ``plant_ended``: the plant of this process has already finished."""
+        finished_at = time.monotonic() if plant_ended else None
+        while not self.complete():
+            self.drain()
+            if finished_at is None and self.status.get("state") == "finished":
+                finished_at = time.monotonic()
+            if finished_at is not None and time.monotonic() - finished_at > self.drain_timeout_s:
+                break  # record what came and say what is missing
+            if not self.complete():
+                pause()
+        self.drain()
 
     def _close_incomplete(self, why: str) -> None:
         try:
@@ -218,10 +247,16 @@ class Recorder:
         }
         lost = {} if interrupted else self._unexplained(missing)
         with shutdown.deferred():
-            self.writer.close(self._custom_data("incomplete" if lost else status))
-        if interrupted or steps is None:
+            incomplete = lost or (steps is None and not interrupted)
+            self.writer.close(self._custom_data("incomplete" if incomplete else status))
+        if interrupted:
             self.node.get_logger().warning(f"bag closed before the run finished: {self.out}")
             return 0
+        if steps is None:
+            raise RunFailed(
+                f"no finished status from the plant within {self.drain_timeout_s:g} s of its "
+                f"end: the bag in {self.out} is incomplete and no metrics.json was written"
+            )
         if lost:
             listing = ", ".join(f"{n} of {name}" for name, n in lost.items())
             raise RunFailed(

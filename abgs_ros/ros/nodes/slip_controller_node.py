@@ -12,7 +12,7 @@ import sys
 from ...sim.engine import make_controllers
 from ...sim.scenario import Driver
 from ...sim.schedule import SLIP, slip_stepper
-from ..transport.handshake import check_alone, join_run
+from ..transport.handshake import DISCOVERY_SETTLE_S, check_alone, join_run
 from .controller_node import ControllerLoop
 from .node_main import run_node
 from .node_params import declare_config
@@ -21,10 +21,11 @@ from .node_params import declare_config
 STARTUP_TIMEOUT_S = 60.0
 
 
-def build(node) -> ControllerLoop:
+def build(node, settle_s: float = DISCOVERY_SETTLE_S) -> ControllerLoop:
+    """The node's loop, joined to the plant's run (``settle_s``: see Plant)."""
     declared = declare_config(node)
-    check_alone(node, SLIP.outputs)
-    run = join_run(node, declared.values, declared.defaults, STARTUP_TIMEOUT_S)
+    check_alone(node, SLIP.outputs, settle_s)
+    run = join_run(node, declared.values, declared.defaults, STARTUP_TIMEOUT_S, settle_s)
     k_us = Driver.for_scenario(run.config, run.config.scenario(run.scenario)).understeer_gradient
     controller = make_controllers(run.config, run.scenario, run.mode, k_us).slip
     return ControllerLoop(node, run, slip_stepper(controller))

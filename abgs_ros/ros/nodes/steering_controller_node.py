@@ -14,7 +14,7 @@ import sys
 from ...sim.engine import make_controllers
 from ...sim.scenario import Driver
 from ...sim.schedule import STEERING, steering_stepper
-from ..transport.handshake import check_alone, join_run
+from ..transport.handshake import DISCOVERY_SETTLE_S, check_alone, join_run
 from .controller_node import ControllerLoop
 from .node_main import run_node
 from .node_params import declare_config
@@ -29,10 +29,11 @@ EXTRA_PARAMETERS = {
 }
 
 
-def build(node) -> ControllerLoop:
+def build(node, settle_s: float = DISCOVERY_SETTLE_S) -> ControllerLoop:
+    """The node's loop, joined to the plant's run (``settle_s``: see Plant)."""
     declared = declare_config(node, EXTRA_PARAMETERS)
-    check_alone(node, STEERING.outputs)
-    run = join_run(node, declared.values, declared.defaults, STARTUP_TIMEOUT_S)
+    check_alone(node, STEERING.outputs, settle_s)
+    run = join_run(node, declared.values, declared.defaults, STARTUP_TIMEOUT_S, settle_s)
     k_us = Driver.for_scenario(run.config, run.config.scenario(run.scenario)).understeer_gradient
     controller = make_controllers(run.config, run.scenario, run.mode, k_us).steering
     return ControllerLoop(

@@ -1,6 +1,12 @@
-"""Start the four nodes as separate processes, wait for the run, clean up (``abgs run
---engine graph``).  ``launch/abgs.launch.py`` starts the same four executables with
-the same parameter file for ``ros2 launch`` users.
+"""Start the graph's processes, wait for the run, clean up (``abgs run --engine graph
+--layout L``).  ``launch/abgs.launch.py`` starts the same executables with the same
+parameter file for ``ros2 launch`` users.
+
+Layouts (:data:`LAYOUTS`): ``composed``, the four nodes in one process on one thread
+(``graph``, ros/nodes/graph_node.py; the default: the fastest); ``split``, plant and
+recorder in one process, both controllers in another; ``processes``, one process per
+node, as four ``ros2 run``.  All three run the same stages of the same schedule, so
+they give the same numbers bit for bit.
 
 Isolation: every run gets a namespace of its own (``/abgs_<hex>`` unless the caller
 names one), and ``/clock`` is remapped into it, so two runs on one ROS domain never
@@ -15,8 +21,9 @@ SIGTERM, then SIGKILL, a few seconds at most.
 
 Failures: the plant or the recorder failing fails the run.  A controller that exits
 with an error fails it too (status 2, a refused configuration, is passed on as bad
-input); a controller killed by a signal does not: the plant replaces it by its
-fallback, the run completes, and the caller is told (``metrics["fallbacks"]``).
+input); a process of controllers only killed by a signal does not: the plant
+replaces them by their fallback, the run completes, and the caller is told
+(``metrics["fallbacks"]``).  In ``composed`` a killed process is the whole graph.
 """
 
 from __future__ import annotations
@@ -30,6 +37,7 @@ import sys
 import tempfile
 import time
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
@@ -49,6 +57,44 @@ MODULES = {
     "steering_controller": "abgs_ros.ros.nodes.steering_controller_node",
     "recorder": "abgs_ros.ros.nodes.recorder_node",
 }
+GRAPH_MODULE = "abgs_ros.ros.nodes.graph_node"
+
+
+@dataclass(frozen=True)
+class Process:
+    """One process of a layout: its name (its log is ``<name>.log``) and its nodes."""
+
+    name: str
+    nodes: tuple[str, ...]
+
+    def command(self, params_file: Path, extra: list[str]) -> list[str]:
+        if len(self.nodes) == 1:
+            head = [sys.executable, "-m", MODULES[self.nodes[0]]]
+        else:
+            head = [sys.executable, "-m", GRAPH_MODULE, "--nodes", ",".join(self.nodes)]
+        return [*head, "--ros-args", "--params-file", str(params_file), *extra]
+
+    @property
+    def controllers_only(self) -> bool:
+        return all(n in CONTROLLER_NODES for n in self.nodes)
+
+
+#: how the four nodes are put into processes, started in this order (docs/design.md
+#: section 5): ``processes`` is what four ``ros2 run`` give; ``composed`` is ``ros2 run
+#: abgs_ros graph``; ``split`` keeps the whole lockstep (plant and both controllers) in
+#: one process and the recorder, which only listens, in another: of the two-process
+#: splits measured it is the fastest (README, "Speed")
+LAYOUTS = {
+    "composed": (
+        Process("graph", ("plant", "slip_controller", "steering_controller", "recorder")),
+    ),
+    "split": (
+        Process("recorder", ("recorder",)),
+        Process("lockstep", ("plant", "slip_controller", "steering_controller")),
+    ),
+    "processes": tuple(Process(n, (n,)) for n in NODES),
+}
+DEFAULT_LAYOUT = "composed"
 #: escalation when stopping the nodes: (signal, seconds to wait for all of them)
 STOP_STEPS = (("SIGINT", 4.0), ("SIGTERM", 2.0), ("SIGKILL", 2.0))
 
@@ -83,18 +129,6 @@ def remappings(namespace: str) -> list[str]:
     return ["-r", f"__ns:={namespace}", "-r", f"/clock:={namespace}/clock"]
 
 
-def node_command(name: str, params_file: Path, extra: list[str] = ()) -> list[str]:
-    return [
-        sys.executable,
-        "-m",
-        MODULES[name],
-        "--ros-args",
-        "--params-file",
-        str(params_file),
-        *extra,
-    ]
-
-
 def stop_all(procs, steps=STOP_STEPS) -> None:
     """Stop every process group together, escalating; bounded by the sum of the waits."""
     import os
@@ -117,41 +151,46 @@ def stop_all(procs, steps=STOP_STEPS) -> None:
                 pass
 
 
-def _error_line(name: str, log: Path) -> str:
-    """The node's own one-line error, else the last lines of its log."""
+def _error_line(log: Path) -> str:
+    """The process's own one-line error (``<who>: error: ...``), else its last lines."""
     try:
         lines = log.read_text(errors="replace").strip().splitlines()
     except OSError:
         return ""
     for line in reversed(lines):
-        if line.startswith(f"{name}: error: "):
-            return line[len(f"{name}: error: ") :]
+        head, sep, rest = line.partition(": error: ")
+        if sep and head and " " not in head:
+            return rest
     return " | ".join(lines[-3:])
 
 
-def _stepping(logs: Path) -> bool:
+def _stepping(log: Path) -> bool:
     try:
-        return STEPPING in (logs / "plant.log").read_text(errors="replace")
+        return STEPPING in log.read_text(errors="replace")
     except OSError:
         return False
 
 
-def _failure(procs: dict, logs: Path):
-    """The error a finished-too-early node stands for, or None.  A controller killed by a
-    signal once the run has begun is no failure: the plant's fallback takes over."""
+def _failure(procs: dict, layout: tuple, logs: Path):
+    """The error a finished-too-early process stands for, or None.  A controller process
+    killed by a signal once the run has begun is no failure: the plant's fallback takes
+    over."""
+    by_name = {p.name: p for p in layout}
+    plant_log = logs / f"{next(p.name for p in layout if 'plant' in p.nodes)}.log"
     codes = {n: p.poll() for n, p in procs.items()}
     bad = {n: rc for n, rc in codes.items() if rc not in (None, 0)}
-    if any(rc < 0 for n, rc in bad.items() if n in CONTROLLER_NODES) and _stepping(logs):
-        bad = {n: rc for n, rc in bad.items() if not (n in CONTROLLER_NODES and rc < 0)}
+    if any(rc < 0 for n, rc in bad.items() if by_name[n].controllers_only) and _stepping(plant_log):
+        bad = {n: rc for n, rc in bad.items() if not (by_name[n].controllers_only and rc < 0)}
     if not bad:
         return None
     # the root cause first: a node that refused its input, one that was killed, the rest
-    name = min(bad, key=lambda n: (bad[n] != BAD_INPUT, bad[n] > 0, NODES.index(n)))
+    order = [p.name for p in layout]
+    name = min(bad, key=lambda n: (bad[n] != BAD_INPUT, bad[n] > 0, order.index(n)))
     if bad[name] < 0:
         return GraphError(
             f"{name} was killed by {signal.Signals(-bad[name]).name} (logs in {logs})"
         )
-    line = _error_line(name, logs / f"{name}.log")
+    line = _error_line(logs / f"{name}.log")
     if bad[name] == BAD_INPUT:
         return BadInput(f"{name}: {line}")
     return GraphError(f"{name} exited with status {bad[name]} (logs in {logs}): {line}")
@@ -181,13 +220,18 @@ def run_graph(
     on_started=None,
     namespace: str | None = None,
     log=None,
+    layout: str = DEFAULT_LAYOUT,
 ) -> dict:
     """Run one scenario through the node graph; returns the recorder's metrics.json.
 
-    ``namespace`` None gives the run a fresh one (``/`` for none); ``start_delays_s``
-    staggers the start of named nodes; ``on_started(procs)`` is called once all run;
-    ``log(text)`` hears where the graph lives.
+    ``layout`` names how the nodes share processes (:data:`LAYOUTS`); ``namespace``
+    None gives the run a fresh one (``/`` for none); ``start_delays_s`` staggers the
+    start of named processes; ``on_started(procs)`` is called once all run, with the
+    processes by name; ``log(text)`` hears where the graph lives.
     """
+    if layout not in LAYOUTS:
+        raise BadInput(f"--layout: unknown layout {layout!r}; allowed: {', '.join(LAYOUTS)}")
+    processes = LAYOUTS[layout]
     if out is None:
         out = Path("runs") / f"{scenario}-{mode}-graph-{time.strftime('%Y%m%d-%H%M%S')}"
     out = Path(out)
@@ -203,7 +247,7 @@ def run_graph(
     env = node_environment(domain_id)
     if log is not None:
         log(
-            f"graph in namespace {namespace or '/'} "
+            f"graph ({layout} layout) in namespace {namespace or '/'} "
             f"on ROS_DOMAIN_ID {env.get('ROS_DOMAIN_ID', '0')}"
         )
     sc = config.scenario(scenario)
@@ -213,14 +257,15 @@ def run_graph(
     procs: dict[str, subprocess.Popen] = {}
     started = time.monotonic()
     try:
-        for name in sorted(NODES, key=lambda n: delays.get(n, 0.0)):
-            wait = delays.get(name, 0.0) - (time.monotonic() - started)
+        for process in sorted(processes, key=lambda p: delays.get(p.name, 0.0)):
+            wait = delays.get(process.name, 0.0) - (time.monotonic() - started)
             if wait > 0:
                 time.sleep(wait)
-            _start(procs, name, node_command(name, params_file, remappings(namespace)), env, logs)
+            cmd = process.command(params_file, remappings(namespace))
+            _start(procs, process.name, cmd, env, logs)
         if on_started is not None:
             on_started(procs)
-        _wait_for_run(procs, logs, started + timeout_s, timeout_s)
+        _wait_for_run(procs, processes, logs, started + timeout_s, timeout_s)
     except Interrupted as exc:
         shutdown.ignore_further()
         stop_all(list(procs.values()))
@@ -237,19 +282,24 @@ def run_graph(
     if not metrics_path.exists():
         raise GraphError(
             f"the recorder wrote no metrics.json (logs in {logs}): "
-            f"{_error_line('recorder', logs / 'recorder.log')}"
+            f"{_error_line(logs / (_host_of('recorder', processes) + '.log'))}"
         )
     (out / "parameters.yaml").write_text(params_file.read_text())
     shutil.rmtree(logs, ignore_errors=True)  # kept only when the run failed (named in the error)
     return json.loads(metrics_path.read_text())
 
 
-def _wait_for_run(procs: dict, logs: Path, deadline: float, timeout_s: float) -> None:
+def _host_of(node: str, processes) -> str:
+    return next(p.name for p in processes if node in p.nodes)
+
+
+def _wait_for_run(procs: dict, processes, logs: Path, deadline: float, timeout_s: float) -> None:
+    ends = {_host_of("recorder", processes), _host_of("plant", processes)}
     while True:
-        failure = _failure(procs, logs)
+        failure = _failure(procs, processes, logs)
         if failure is not None:
             raise failure
-        if procs["recorder"].poll() == 0 and procs["plant"].poll() == 0:
+        if all(procs[name].poll() == 0 for name in ends):
             break
         if time.monotonic() > deadline:
             running = ", ".join(n for n, p in procs.items() if p.poll() is None)
@@ -258,8 +308,8 @@ def _wait_for_run(procs: dict, logs: Path, deadline: float, timeout_s: float) ->
                 f"{running}; logs in {logs})"
             )
         time.sleep(0.05)
-    for name in CONTROLLER_NODES:
+    for process in processes:
         try:
-            procs[name].wait(timeout=5.0)  # they leave by themselves once the plant finished
+            procs[process.name].wait(timeout=5.0)  # they leave once the plant finished
         except subprocess.TimeoutExpired:
             pass

@@ -39,8 +39,7 @@ def _string(buffer: bytearray, text: str) -> None:
     buffer.extend(data)
 
 
-def encode_array(values, label: str = "wheel") -> bytes:
-    n = len(values)
+def _array_prefix(n: int, label: str) -> bytes:
     out = bytearray(HEADER)
     out.extend(_U32.pack(1))
     _string(out, label)
@@ -48,12 +47,40 @@ def encode_array(values, label: str = "wheel") -> bytes:
     out.extend(struct.pack("<III", n, n, 0))  # size, stride, data_offset
     out.extend(_U32.pack(n))
     _pad(out, 8)
-    out.extend(struct.pack(f"<{n}d", *values))
     return bytes(out)
+
+
+# the lockstep encodes a few shapes thousands of times a second: their fixed bytes and
+# packers are made once
+_ARRAY_PREFIXES: dict[tuple[int, str], bytes] = {}
+_DOUBLES: dict[int, struct.Struct] = {}
+
+
+def _doubles(n: int) -> struct.Struct:
+    packer = _DOUBLES.get(n)
+    if packer is None:
+        packer = _DOUBLES[n] = struct.Struct(f"<{n}d")
+    return packer
+
+
+def encode_array(values, label: str = "wheel") -> bytes:
+    n = len(values)
+    prefix = _ARRAY_PREFIXES.get((n, label))
+    if prefix is None:
+        prefix = _ARRAY_PREFIXES[(n, label)] = _array_prefix(n, label)
+    return prefix + _doubles(n).pack(*values)
+
+
+#: message length -> (the bytes before the float64s, their count) of the last array
+#: decoded at that length: the same bytes mean the same layout
+_ARRAY_LAYOUTS: dict[int, tuple[bytes, int]] = {}
 
 
 def decode_array(data: bytes) -> list[float]:
     """The data of a Float64MultiArray (any layout)."""
+    known = _ARRAY_LAYOUTS.get(len(data))
+    if known is not None and data.startswith(known[0]):
+        return list(_doubles(known[1]).unpack_from(data, len(known[0])))
     pos = 4
     (n_dim,) = _U32.unpack_from(data, pos)
     pos += 4
@@ -68,7 +95,10 @@ def decode_array(data: bytes) -> list[float]:
     (n,) = _U32.unpack_from(data, pos)
     pos += 4
     pos += -(pos - 4) % 8
-    return list(struct.unpack_from(f"<{n}d", data, pos))
+    values = list(_doubles(n).unpack_from(data, pos))
+    if pos + 8 * n == len(data):
+        _ARRAY_LAYOUTS[len(data)] = (bytes(data[:pos]), n)
+    return values
 
 
 def encode_float64(value: float) -> bytes:
@@ -83,13 +113,22 @@ def _time(stamp_ns: int) -> bytes:
     return _TIME.pack(stamp_ns // NS, stamp_ns % NS)
 
 
+_FRAMES: dict[str, bytes] = {}
+
+
+def _frame(frame_id: str) -> bytes:
+    """The bytes after a header's stamp: frame id and the padding to the next float64."""
+    block = _FRAMES.get(frame_id)
+    if block is None:
+        out = bytearray(HEADER + bytes(8))
+        _string(out, frame_id)
+        _pad(out, 8)
+        block = _FRAMES[frame_id] = bytes(out[12:])
+    return block
+
+
 def _stamped(stamp_ns: int, frame_id: str, values) -> bytes:
-    out = bytearray(HEADER)
-    out.extend(_time(stamp_ns))
-    _string(out, frame_id)
-    _pad(out, 8)
-    out.extend(struct.pack(f"<{len(values)}d", *values))
-    return bytes(out)
+    return HEADER + _time(stamp_ns) + _frame(frame_id) + _doubles(len(values)).pack(*values)
 
 
 def encode_twist(stamp_ns: int, frame_id: str, linear, angular) -> bytes:
@@ -107,7 +146,7 @@ def decode_stamped(data: bytes, count: int) -> tuple[int, list[float]]:
     (length,) = _U32.unpack_from(data, 12)
     pos = 16 + length
     pos += -(pos - 4) % 8
-    return sec * NS + nanosec, list(struct.unpack_from(f"<{count}d", data, pos))
+    return sec * NS + nanosec, list(_doubles(count).unpack_from(data, pos))
 
 
 def encode_clock(stamp_ns: int) -> bytes:

@@ -28,6 +28,15 @@ DISCOVERY_VARIABLES = (
 
 LOCALHOST = "LOCALHOST"
 
+#: Fast DDS settings the graph's processes get unless the user set the variable
+#: (docs/design.md section 7 has the measurements): synchronous publication (the data
+#: leaves in the publishing thread, no hand-over to Fast DDS's sending thread; Kilted's
+#: default, set so that an older default or a profile cannot make it asynchronous, which
+#: measured 30 % slower for four processes).  Transports stay Fast DDS's default, shared
+#: memory with UDPv4 beside it: UDPv4 alone measured no faster for four processes and
+#: slower for two.
+TRANSPORT_DEFAULTS = {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS"}
+
 #: valid ROS_DOMAIN_ID values for Fast DDS on Linux (port formula limit)
 MAX_DOMAIN_ID = 232
 
@@ -63,6 +72,7 @@ def node_environment(
     * keeps the user's discovery choice, else sets LOCALHOST discovery;
     * ``domain_id`` (0..232) sets ROS_DOMAIN_ID; None keeps the inherited one;
     * PYTHONUNBUFFERED=1, so a child's log lines arrive as they are written;
+    * :data:`TRANSPORT_DEFAULTS` where the variable is not set already;
     * ``extra`` is applied last.
 
     The child should be started with this interpreter (:func:`node_command`):
@@ -77,6 +87,8 @@ def node_environment(
             raise ValueError(f"ROS_DOMAIN_ID must be in 0..{MAX_DOMAIN_ID}, got {domain_id}")
         env["ROS_DOMAIN_ID"] = str(domain_id)
     env["PYTHONUNBUFFERED"] = "1"
+    for name, value in TRANSPORT_DEFAULTS.items():
+        env.setdefault(name, value)
     if extra:
         env.update({str(k): str(v) for k, v in extra.items()})
     return env

@@ -222,19 +222,22 @@ def _same(a, b) -> bool:
     return a == b
 
 
-def join_run(node, own: dict, defaults: dict, timeout_s: float) -> Membership:
+def join_run(
+    node, own: dict, defaults: dict, timeout_s: float, settle_s: float = DISCOVERY_SETTLE_S
+) -> Membership:
     """Wait for the plant's offer and take it (see the module docstring).
 
     ``own`` are this node's declared values (parameters and run keys), ``defaults``
-    the package's.  BadInput when given parameters differ; RunFailed when there is no
-    plant or more than one."""
+    the package's.  After the first offer it listens ``settle_s`` more for a second
+    plant.  BadInput when given parameters differ; RunFailed when there is no plant
+    or more than one."""
     board = ReadyBoard(node)
     inbox = Inbox(node, (), status=(c.RUN_CONFIG,))
     queue = inbox.queues[c.RUN_CONFIG.name]
     offers: dict[str, dict] = {}
     deadline = time.monotonic() + timeout_s
     first_at = None
-    while first_at is None or time.monotonic() < first_at + DISCOVERY_SETTLE_S:
+    while first_at is None or time.monotonic() < first_at + settle_s:
         inbox.poll()
         while queue:
             try:
@@ -246,7 +249,8 @@ def join_run(node, own: dict, defaults: dict, timeout_s: float) -> Membership:
             first_at = time.monotonic()
         if first_at is None and time.monotonic() > deadline:
             raise RunFailed(f"no plant offered a run in {where(node)} within {timeout_s:g} s")
-        time.sleep(0.01)
+        if first_at is None or settle_s > 0:
+            time.sleep(0.01)
     plants = inbox.publisher_counts()[c.RUN_CONFIG.name]
     if len(offers) > 1 or plants > 1:
         raise RunFailed(

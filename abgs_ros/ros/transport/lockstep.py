@@ -47,6 +47,7 @@ class Inbox:
         self._handles = [
             (name, sub.handle, self.types[name]) for name, sub in self.subscriptions.items()
         ]
+        self._by_name = {name: handle for name, handle, _ in self._handles}
         self._wait_set = rclpy_adapter.WaitSet(self.subscriptions.values(), node.context)
 
     def poll(self) -> int:
@@ -62,6 +63,18 @@ class Inbox:
                 n += 1
         return n
 
+    def take_all(self, name: str) -> list:
+        """Every message of ``name`` received so far (queued ones first), in order."""
+        queue = self.queues[name]
+        out = list(queue)
+        queue.clear()
+        take_message, cls, raw = self._by_name[name].take_message, self.types[name], self.raw
+        while True:
+            taken = take_message(cls, raw)  # rclpy_adapter.take, inlined: a recorder's hot loop
+            if taken is None:
+                return out
+            out.append(taken[0])
+
     def wait(self, timeout_s: float, names: Iterable[str] | None = None) -> None:
         """Block until one of ``names`` (default: any) has data or ``timeout_s`` passes."""
         self._wait_set.wait(
@@ -69,24 +82,38 @@ class Inbox:
             timeout_s,
         )
 
-    def take_step(self, names: Iterable[str], timeout_s: float) -> dict:
+    def take_step(self, names: Iterable[str], timeout_s: float, poll_all: bool = True) -> dict:
         """One message from each of ``names``; those missing after ``timeout_s`` are absent.
 
         ``names`` in the order their producers publish them: waiting only for the last
         one still missing saves a wake-up per earlier input (they are sent first, so
-        they are usually here by then; if not, the loop waits for them next)."""
+        they are usually here by then; if not, the loop waits for them next).
+        ``poll_all`` False takes only what is missing from ``names`` (no take of the
+        other topics, no empty take of a topic already queued): a consumer that reads
+        its inputs in order needs no more, and each take costs microseconds."""
         names = tuple(names)
-        deadline = time.monotonic() + timeout_s
+        queues = self.queues
+        deadline = None
         while True:
-            self.poll()
-            missing = [n for n in names if not self.queues[n]]
+            if poll_all:
+                self.poll()
+            else:
+                for name in names:
+                    if not queues[name]:
+                        taken = take(self._by_name[name], self.types[name], self.raw)
+                        if taken is not None:
+                            queues[name].append(taken)
+            missing = [n for n in names if not queues[n]]
             if not missing:
                 break
-            remaining = deadline - time.monotonic()
+            now = time.monotonic()
+            if deadline is None:
+                deadline = now + timeout_s
+            remaining = deadline - now
             if remaining <= 0:
                 break
             self.wait(min(remaining, 0.25), missing[-1:])
-        return {n: self.queues[n].popleft() for n in names if self.queues[n]}
+        return {n: queues[n].popleft() for n in names if queues[n]}
 
     def publisher_counts(self) -> dict[str, int]:
         return {name: sub.get_publisher_count() for name, sub in self.subscriptions.items()}

@@ -9,7 +9,10 @@ things rclpy does not promise to keep:
 * ``rclpy.impl.implementation_singleton.rclpy_implementation.WaitSet(n_subs, 0, 0, 0,
   0, 0, context_handle)`` with ``clear_entities``, ``add_subscription`` and
   ``wait(timeout_ns)``;
-* ``Subscription.handle.take_message(msg_class, raw) -> (msg, info) | None``.
+* ``Subscription.handle.take_message(msg_class, raw) -> (msg, info) | None``;
+* ``Publisher.handle.publish_raw(bytes)``: what ``Publisher.publish`` calls for bytes,
+  without its per-call handle guard and type checks (a microsecond a message; the
+  lockstep owns its publishers' lifetime, so the guard has nothing to guard).
 
 :func:`check` fails with one line naming what moved; test/test_rclpy_adapter.py
 drives both and fails loudly when the installed rclpy is not one of
@@ -66,6 +69,11 @@ class WaitSet:
         for handle in handles:
             ws.add_subscription(handle)
         ws.wait(int(timeout_s * 1e9))
+
+
+def raw_publisher(publisher):
+    """``publish(data: bytes)`` of an rclpy Publisher, straight to rcl."""
+    return publisher.handle.publish_raw
 
 
 def take(handle, msg_class, raw: bool):

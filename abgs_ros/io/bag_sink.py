@@ -1,0 +1,194 @@
+"""BagSink: a :class:`~.bag_writer.BagWriter` in a helper process, for a recorder that
+shares its process (and Python's one interpreter lock) with the lockstep.
+
+The MCAP writer is pure Python, about 4 us a message; a composed graph publishes 12
+messages a step, so writing in the stepping thread would cost half the step.  The
+sink keeps the recorder's own work to taking the bytes off the wire: it collects them
+and hands each batch through a pipe to ``python -m abgs_ros.io.bag_sink``, which runs
+the one BagWriter on the other core (as rosbag2's recorder writes from a thread of
+its own).  The bag is the same bag, byte for byte.
+
+Failures come back as they happened: the helper reports an ``OSError`` (a full disk,
+a read-only directory) with its errno, strerror and path, and the sink raises it at
+the next call, so the recorder names the path and the cause as it does when it
+writes itself.  A helper that died is a :class:`~.bag_format.BagError`.  The helper
+ignores stop signals (the recorder decides when the bag ends, and ends it with
+:meth:`close`); if the recorder closes the pipe without that, the bag is ended as
+``abgs_status: incomplete``; if the recorder's process dies, the helper is killed
+with it (PR_SET_PDEATHSIG), and the bag, without its summary, reads as damaged.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import signal
+import subprocess
+import sys
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any
+
+from .bag_format import BagError
+
+#: wall time to wait for the helper's answer to a start or a close [s]
+ANSWER_TIMEOUT_S = 120.0
+
+
+class BagSink:
+    """The recorder's end: the BagWriter calls it needs, and :meth:`send`."""
+
+    def __init__(self, directory: str | os.PathLike[str], overwrite: bool = False):
+        from .. import shutdown
+
+        self.directory = Path(directory)
+        to_child_r, to_child_w = os.pipe()
+        from_child_r, from_child_w = os.pipe()
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", __name__, str(to_child_r), str(from_child_w)],
+            pass_fds=(to_child_r, from_child_w),
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,  # a Ctrl-C at the terminal is the recorder's to handle
+            # killed with the recorder: a bag without its summary reads as damaged, as
+            # it would had the recorder written it itself
+            preexec_fn=lambda: shutdown.die_with_parent(signal.SIGKILL),
+        )
+        os.close(to_child_r)
+        os.close(from_child_w)
+        self._out = Connection(to_child_w, readable=False)
+        self._in = Connection(from_child_r, writable=False)
+        self._topics: dict[str, int] = {}
+        # (topic index, first log time, log time step, messages)
+        self._batch: list[tuple[int, int, int, list[bytes]]] = []
+        self._closed = False
+        answer = self._call(("open", str(self.directory), overwrite))
+        self.mcap_path = Path(answer["mcap_path"])
+        self.metadata_path = Path(answer["metadata_path"])
+
+    # -- the pipe
+
+    def _post(self, request) -> None:
+        try:
+            self._out.send_bytes(pickle.dumps(request, protocol=pickle.HIGHEST_PROTOCOL))
+        except OSError:  # EPIPE: the helper is gone; say why if it told us
+            self._raise_reported(wait_s=1.0)
+            raise BagError(f"the bag writer process for {self.directory} died") from None
+
+    def _call(self, request) -> dict:
+        self._post(request)
+        answer = self._answer(ANSWER_TIMEOUT_S)
+        if answer is None:
+            raise BagError(
+                f"the bag writer process for {self.directory} did not answer within "
+                f"{ANSWER_TIMEOUT_S:g} s"
+            )
+        return answer
+
+    def _answer(self, wait_s: float) -> dict | None:
+        try:
+            if not self._in.poll(wait_s):
+                return None
+            answer = pickle.loads(self._in.recv_bytes())
+        except (EOFError, OSError):
+            raise BagError(f"the bag writer process for {self.directory} died") from None
+        if "errno" in answer:
+            raise OSError(answer["errno"], answer["strerror"], answer["filename"])
+        if "error" in answer:
+            raise BagError(answer["error"])
+        return answer
+
+    def _raise_reported(self, wait_s: float = 0.0) -> None:
+        """Raise what the helper reported, if it did (a write fails there, not here)."""
+        self._answer(wait_s)
+
+    # -- what the recorder calls
+
+    def add_topic(self, topic: str, type_name: str, offered_qos_profiles: str = "") -> None:
+        self._call(("topic", topic, type_name, offered_qos_profiles))
+        self._topics[topic] = len(self._topics)
+
+    def write(self, topic: str, serialized: bytes, log_time_ns: int) -> None:
+        """Queue one message; :meth:`send` hands the queue over."""
+        self._batch.append((self._topics[topic], log_time_ns, 0, [serialized]))
+
+    def write_many(self, topic: str, messages: list, first_log_time_ns: int, step_ns: int) -> None:
+        """Queue messages of one topic at log times ``first + i * step``."""
+        self._batch.append((self._topics[topic], first_log_time_ns, step_ns, messages))
+
+    def send(self) -> None:
+        """Hand the queued messages to the helper (and raise what it reported)."""
+        self._raise_reported()
+        if self._batch:
+            batch, self._batch = self._batch, []
+            self._post(("write", batch))
+
+    def close(self, custom_metadata: dict[str, Any] | None = None) -> None:
+        """Write what is queued, finish the bag (summary, metadata.yaml), end the helper."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self.send()
+            self._call(("close", custom_metadata))
+        finally:
+            self._out.close()
+            try:
+                self._proc.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                self._proc.kill()
+                self._proc.wait()
+            self._in.close()
+
+
+def _serve(requests: Connection, answers: Connection) -> int:
+    """The helper's loop: one BagWriter, driven by the recorder's requests."""
+    from .bag_writer import BagWriter
+
+    writer = None
+    names: list[str] = []
+
+    def answer(payload: dict) -> None:
+        answers.send_bytes(pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL))
+
+    while True:
+        try:
+            request = pickle.loads(requests.recv_bytes())
+        except EOFError:  # the recorder left without closing: a bag that says so
+            if writer is not None:
+                writer.close({"abgs_status": "incomplete"})
+            return 1
+        kind = request[0]
+        try:
+            if kind == "open":
+                writer = BagWriter(request[1], overwrite=request[2])
+                paths = {"mcap_path": writer.mcap_path, "metadata_path": writer.metadata_path}
+                answer({key: str(path) for key, path in paths.items()})
+            elif kind == "topic":
+                writer.add_topic(*request[1:])
+                names.append(request[1])
+                answer({})
+            elif kind == "write":
+                for index, first_ns, step_ns, messages in request[1]:
+                    writer.write_many(names[index], messages, first_ns, step_ns)
+            elif kind == "close":
+                writer.close(request[1])
+                answer({})
+                return 0
+        except OSError as exc:
+            answer({"errno": exc.errno, "strerror": exc.strerror, "filename": exc.filename})
+            return 1
+        except Exception as exc:  # noqa: BLE001 - reported to the recorder, in one line
+            answer({"error": f"{type(exc).__name__}: {exc}"})
+            return 1
+
+
+def main(argv: list[str]) -> int:
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_IGN)
+    requests = Connection(int(argv[0]), writable=False)
+    answers = Connection(int(argv[1]), readable=False)
+    return _serve(requests, answers)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

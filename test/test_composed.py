@@ -1,0 +1,119 @@
+"""The composed layout (four nodes in one process, ``graph``): what it gives up and
+what it keeps.
+
+A controller that hangs is still replaced by its fallback (the step runs under the
+plant's fallback timeout); the nodes are still ROS nodes that an outside process can
+list and echo while the graph runs; ``--nodes`` refuses what no host can drive.
+"""
+
+import json
+import time
+
+import pytest
+import yaml
+from conftest import REPO_ROOT, python_cmd
+
+from abgs_ros.io.bag import BagReader
+from abgs_ros.model.params import load_config, parameter_file
+
+pytest.importorskip("rclpy")
+
+SLIP_TOPICS = ("/brake_torque", "/wheel_slip", "/diagnostics/slip_target")
+
+
+def params_file(tmp_path, out, scenario="straight_dry", mode="abs", **extra):
+    params = parameter_file(load_config(), {"run.scenario": scenario, "run.mode": mode, **extra})
+    params["/**"]["ros__parameters"]["recorder"] = {"output_dir": str(out)}
+    path = tmp_path / "parameters.yaml"
+    path.write_text(yaml.safe_dump(params, sort_keys=False))
+    return path
+
+
+def test_a_hung_controller_is_replaced_by_its_fallback(spawn, ros_domain, tmp_path):
+    """The slip controller hangs at step 1000 (t = 1 s, braking): after the fallback
+    timeout the plant applies the driver's request and the run finishes; the minute
+    the controller would have slept is not waited for."""
+    out = tmp_path / "bag"
+    params = params_file(tmp_path, out, **{"plant.fallback_timeout_s": 0.5})
+    started = time.monotonic()
+    proc = spawn(
+        python_cmd(
+            REPO_ROOT / "test" / "stalling_graph.py", 1000, "--ros-args", "--params-file", params
+        ),
+        env=ros_domain,
+    )
+    status = proc.wait(timeout=50)
+    assert status == 0, proc.err()
+    assert time.monotonic() - started < 50
+    metrics = json.loads((out / "metrics.json").read_text())
+    fallbacks = metrics["fallbacks"]
+    assert [f["controller"] for f in fallbacks] == ["slip_controller"]
+    assert fallbacks[0]["fallback"] == "driver request"
+    assert fallbacks[0]["step"] == 1000 and "within 0.5 s" in fallbacks[0]["reason"]
+    steps = metrics["steps"]
+    counts = BagReader(out).message_counts()
+    for topic in SLIP_TOPICS:
+        assert counts[topic] == 1000, topic  # steps 0..999, then silence
+    assert counts["/clock"] == steps and counts["/steering_correction"] == steps
+    # conventional braking from t = 1 s: the wheels lock
+    assert max(metrics["max_slip"]) == 1.0
+
+
+def test_outside_processes_see_the_composed_nodes(spawn, ros_domain, tmp_path):
+    """While a composed graph runs, another process lists its topics and echoes one
+    (the abgs topic tool; ros2cli's ``ros2 topic echo`` subscribes the same way)."""
+    out = tmp_path / "bag"
+    # 20 s of coasting, no braking: a few seconds of wall time to look at it
+    params = params_file(tmp_path, out, **{"scenarios.straight_dry.brake_request_nm": 0.0})
+    echo = spawn(
+        python_cmd(
+            "-m",
+            "abgs_ros.ros.tools.topic_tool",
+            "echo",
+            "/echo_ns/wheel_speeds",
+            "--count",
+            "50",
+            "--timeout",
+            "60",
+        ),
+        env=ros_domain,
+    )
+    graph = spawn(
+        python_cmd(
+            "-m",
+            "abgs_ros.ros.nodes.graph_node",
+            "--ros-args",
+            "--params-file",
+            params,
+            "-r",
+            "__ns:=/echo_ns",
+            "-r",
+            "/clock:=/echo_ns/clock",
+        ),
+        env=ros_domain,
+    )
+    assert echo.wait(timeout=90) == 0, echo.err()
+    documents = [d for d in echo.out().split("---") if d.strip()]
+    assert len(documents) == 50
+    first = yaml.safe_load(documents[0])
+    assert first["layout"]["dim"][0]["label"] == "wheel" and len(first["data"]) == 4
+    assert graph.wait(timeout=90) == 0, graph.err()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics["missing_messages"]) == set() and not metrics["fallbacks"]
+    assert metrics["namespace"] == "/echo_ns"
+
+
+@pytest.mark.parametrize(
+    "nodes, why",
+    [
+        ("plant,nobody", "unknown node(s) nobody"),
+        ("recorder,slip_controller", "without the plant"),
+    ],
+)
+def test_graph_refuses_a_set_it_cannot_drive(spawn, ros_domain, nodes, why):
+    proc = spawn(
+        python_cmd("-m", "abgs_ros.ros.nodes.graph_node", "--nodes", nodes), env=ros_domain
+    )
+    assert proc.wait(timeout=30) == 2
+    lines = proc.err().strip().splitlines()
+    assert len(lines) == 1 and why in lines[0], lines
