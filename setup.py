@@ -40,6 +40,7 @@ setup(
             "slip_controller = abgs_ros.ros.nodes.slip_controller_node:main",
             "steering_controller = abgs_ros.ros.nodes.steering_controller_node:main",
             "recorder = abgs_ros.ros.nodes.recorder_node:main",
+            "graph = abgs_ros.ros.nodes.graph_node:main",
             "replay = abgs_ros.ros.tools.replay_node:main",
         ],
     },

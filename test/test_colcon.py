@@ -16,7 +16,15 @@ from pathlib import Path
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-EXECUTABLES = ("plant", "slip_controller", "steering_controller", "recorder", "replay", "abgs")
+EXECUTABLES = (
+    "plant",
+    "slip_controller",
+    "steering_controller",
+    "recorder",
+    "graph",
+    "replay",
+    "abgs",
+)
 SKIP_DIRS = {
     ".git",
     ".venv",
