@@ -47,20 +47,33 @@ def finish(proc, timeout_s=180):
     return proc.returncode, proc.out(), proc.err()
 
 
+#: a first run that is still going when a second one starts: 20 s of coasting (about
+#: 3 s of wall time composed, 14 s in four processes)
+COASTING = {"scenarios.split_mu.brake_request_nm": 0.0, "scenarios.split_mu.duration_s": 20.0}
+COASTING_ARGS = [a for k, v in COASTING.items() for a in ("--set", f"{k}={v}")]
+
+
 def test_three_graphs_on_one_domain_give_their_solo_numbers(spawn, ros_domain, tmp_path):
-    """Never a mix: each run gives exactly its solo numbers, or (12 processes on two
-    cores can starve a reader past its history) fails saying what its recorder lost."""
-    runs = [("straight_dry", "integrated"), ("straight_wet", "abs"), ("straight_dry_mu08", "none")]
-    procs = [abgs_run(spawn, ros_domain, s, m, tmp_path / s) for s, m in runs]
+    """One graph in each layout at once on one domain.  Never a mix: each run gives
+    exactly its solo numbers, or (eight processes on two cores can starve a reader past
+    its history) fails saying what its recorder lost."""
+    runs = [
+        ("straight_dry", "integrated", "composed"),
+        ("straight_wet", "abs", "split"),
+        ("straight_dry_mu08", "none", "processes"),
+    ]
+    procs = [
+        abgs_run(spawn, ros_domain, s, m, tmp_path / s, "--layout", layout) for s, m, layout in runs
+    ]
     exact = []
-    for (scenario, mode), proc in zip(runs, procs, strict=True):
+    for (scenario, mode, layout), proc in zip(runs, procs, strict=True):
         status, _, err = finish(proc)
         if status != 0:
-            assert status == 1 and "the recorder lost" in err, err
+            assert status == 1 and "the recorder lost" in err, (layout, err)
             assert not (tmp_path / scenario / "metrics.json").exists()
             continue
         metrics = json.loads((tmp_path / scenario / "metrics.json").read_text())
-        assert physics(metrics) == physics(reference(scenario, mode)), scenario
+        assert physics(metrics) == physics(reference(scenario, mode)), layout
         steps = metrics["steps"]
         once = ("/diagnostics/events", "/diagnostics/run_status", "/diagnostics/run_config")
         per_step = {n: k for n, k in metrics["messages"].items() if n not in once}
@@ -69,17 +82,35 @@ def test_three_graphs_on_one_domain_give_their_solo_numbers(spawn, ros_domain, t
     assert exact and len(set(exact)) == len(exact)  # each in a namespace of its own
 
 
-def test_a_second_graph_in_one_namespace_refuses_at_once(spawn, ros_domain, tmp_path):
+@pytest.mark.parametrize("layout", ["composed", "processes"])
+def test_a_second_graph_in_one_namespace_refuses_at_once(spawn, ros_domain, tmp_path, layout):
     first = abgs_run(
-        spawn, ros_domain, "straight_dry", "abs", tmp_path / "first", "--namespace", "/shared"
+        spawn,
+        ros_domain,
+        "split_mu",
+        "integrated",
+        tmp_path / "first",
+        "--namespace",
+        "/shared",
+        "--layout",
+        layout,
+        *COASTING_ARGS,
     )
     deadline = time.monotonic() + 60
     while not list((tmp_path / "first").glob("*.mcap")) and time.monotonic() < deadline:
         time.sleep(0.1)  # the recorder opens its bag once it joined the run
-    time.sleep(1.0)
+    time.sleep(0.5)
     started = time.monotonic()
     second = abgs_run(
-        spawn, ros_domain, "split_mu", "integrated", tmp_path / "second", "--namespace", "/shared"
+        spawn,
+        ros_domain,
+        "straight_dry",
+        "abs",
+        tmp_path / "second",
+        "--namespace",
+        "/shared",
+        "--layout",
+        layout,
     )
     status, _, err = finish(second, 60)
     assert status == 1
@@ -91,7 +122,7 @@ def test_a_second_graph_in_one_namespace_refuses_at_once(spawn, ros_domain, tmp_
     status, _, err = finish(first)
     assert status == 0, err
     metrics = json.loads((tmp_path / "first" / "metrics.json").read_text())
-    assert physics(metrics) == physics(reference("straight_dry", "abs"))
+    assert physics(metrics) == physics(reference("split_mu", "integrated", COASTING))
 
 
 def node(spawn, env, name, *params):
@@ -161,17 +192,51 @@ def test_a_node_given_other_values_refuses_naming_the_keys(
     assert not (out / "metrics.json").exists()
 
 
+def wait_for_node(name: str, env: dict, timeout_s: float = 60.0) -> None:
+    """Until node ``name`` (fully qualified) shows in the ROS graph of ``env``'s domain."""
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        watcher = rclpy.create_node("abgs_test_watcher", context=context)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            names = {
+                (ns.rstrip("/") + "/" + n) for n, ns in watcher.get_node_names_and_namespaces()
+            }
+            if name in names:
+                return
+            time.sleep(0.1)
+        raise AssertionError(f"{name} did not appear within {timeout_s:g} s")
+    finally:
+        rclpy.shutdown(context=context)
+
+
 def test_a_stray_node_cannot_join_a_new_run(spawn, ros_domain, tmp_path):
-    """A slip controller left running: the next graph in its namespace refuses."""
+    """A slip controller left running: the next graph in its namespace refuses, or, if
+    DDS discovery had not shown the two to each other yet (a new participant takes 0.1
+    to 2.5 s to see an older one here; a composed graph may be done by then), runs
+    exactly as if alone: the stray never joined it.  Never a mix."""
     stray = node(spawn, ros_domain, "slip_controller")
-    time.sleep(3.0)
+    wait_for_node("/slip_controller", ros_domain)  # a node of a dead run: there first
     run = abgs_run(spawn, ros_domain, "straight_dry", "abs", tmp_path / "run", "--namespace", "/")
     status, _, err = finish(run, 60)
+    assert "Traceback" not in err and len(err.strip().splitlines()) <= 1, err
+    if status == 0:
+        metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+        assert physics(metrics) == physics(reference("straight_dry", "abs"))
+        once = ("/diagnostics/events", "/diagnostics/run_status", "/diagnostics/run_config")
+        per_step = {n: k for n, k in metrics["messages"].items() if n not in once}
+        assert set(per_step.values()) == {metrics["steps"]} and not metrics["events"]
+        # still waiting for a plant, or refused once it saw the graph; never joined
+        assert stray.poll() in (None, 1), stray.err()
+        assert "refused" not in err
+        return
     # refused by the new slip controller (its name is taken) or by a node that sees two
     # publishers on brake_torque, whichever looks first
-    assert status == 1 and "Traceback" not in err, err
+    assert status == 1, err
     assert "/slip_controller" in err or "brake_torque has 2" in err, err
-    assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / "run" / "metrics.json").exists()
     assert stray.poll() is None or stray.returncode != 0
 
@@ -179,7 +244,7 @@ def test_a_stray_node_cannot_join_a_new_run(spawn, ros_domain, tmp_path):
 def test_two_runs_into_one_directory_refuse(spawn, ros_domain, tmp_path):
     """The second run into a directory in use is refused at once, whatever its engine."""
     out = tmp_path / "same"
-    first = abgs_run(spawn, ros_domain, "split_mu", "integrated", out)
+    first = abgs_run(spawn, ros_domain, "split_mu", "integrated", out, *COASTING_ARGS)
     deadline = time.monotonic() + 60
     while not list(out.glob("*.mcap")) and time.monotonic() < deadline:
         time.sleep(0.1)
@@ -202,7 +267,7 @@ def test_two_runs_into_one_directory_refuse(spawn, ros_domain, tmp_path):
     status, _, err = finish(first)
     assert status == 0, err
     metrics = json.loads((out / "metrics.json").read_text())
-    assert physics(metrics) == physics(reference("split_mu", "integrated"))
+    assert physics(metrics) == physics(reference("split_mu", "integrated", COASTING))
     assert not (out / "timeseries.csv").exists()
 
 
@@ -229,7 +294,8 @@ def test_a_recorder_that_falls_behind_is_exact_or_fails(spawn, ros_domain, tmp_p
     import signal
 
     out = tmp_path / "stalled"
-    run = abgs_run(spawn, ros_domain, "split_mu", "integrated", out)
+    # split: the recorder in a process of its own, which can be stopped alone
+    run = abgs_run(spawn, ros_domain, "split_mu", "integrated", out, "--layout", "split")
     deadline = time.monotonic() + 60
     while not list(out.glob("*.mcap")) and time.monotonic() < deadline:
         time.sleep(0.1)
@@ -253,7 +319,9 @@ def test_a_controller_killed_during_start_up_fails_the_run_at_once(spawn, ros_do
     import os
     import signal
 
-    run = abgs_run(spawn, ros_domain, "straight_dry", "abs", tmp_path / "r")
+    run = abgs_run(
+        spawn, ros_domain, "straight_dry", "abs", tmp_path / "r", "--layout", "processes"
+    )
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline:
         try:

@@ -81,18 +81,43 @@ STOP_CASES = [
 ]
 
 
-@pytest.mark.parametrize("name, signals, status", STOP_CASES, ids=[c[0] for c in STOP_CASES])
-def test_graph_run_stops_cleanly(spawn, ros_domain, tmp_path, name, signals, status):
+#: a graph run that lasts (two minutes of coasting, no braking): the signal comes mid-run
+LONG_GRAPH_RUN = (
+    "run",
+    "--engine",
+    "graph",
+    "--scenario",
+    "split_mu",
+    "--set",
+    "scenarios.split_mu.brake_request_nm=0",
+    "--set",
+    "scenarios.split_mu.duration_s=120",
+)
+#: processes of each layout below ``abgs``: the nodes' processes (and the composed
+#: recorder's bag writer)
+LAYOUT_PROCESSES = {"composed": 2, "split": 2, "processes": 4}
+GRAPH_CASES = [(layout, *case) for case in STOP_CASES for layout in ("composed",)] + [
+    (layout, *case)
+    for layout in ("split", "processes")
+    for case in STOP_CASES
+    if case[0] in ("sigterm", "double_sigint")
+]
+
+
+@pytest.mark.parametrize(
+    "layout, name, signals, status", GRAPH_CASES, ids=[f"{c[0]}-{c[1]}" for c in GRAPH_CASES]
+)
+def test_graph_run_stops_cleanly(spawn, ros_domain, tmp_path, layout, name, signals, status):
     out = tmp_path / "run"
     proc = spawn(
-        python_cmd(*ABGS, "run", "--engine", "graph", "--scenario", "split_mu", "--out", out),
+        python_cmd(*ABGS, *LONG_GRAPH_RUN, "--layout", layout, "--out", out),
         env=ros_domain,
     )
-    # braking has begun once the bag holds a few seconds of steps
+    # the run is under way once the bag holds a few seconds of steps
     wait_for(
         lambda: any(f.stat().st_size > 200_000 for f in out.glob("*.mcap")), 90, "the bag to grow"
     )
-    assert len(descendants(proc.pid)) >= 4
+    assert len(descendants(proc.pid)) >= LAYOUT_PROCESSES[layout]
     lines = stop_and_check(proc, signals, status)
     assert len(lines) == 1 and lines[0].startswith(f"abgs: interrupted by {signals[0].name}")
     assert not (out / "metrics.json").exists()
@@ -133,17 +158,18 @@ def test_inprocess_run_stops_and_writes_nothing(spawn, tmp_path, name, signals, 
     assert not (out / "metrics.json").exists() and not (out / "timeseries.csv").exists()
 
 
-def test_killed_abgs_takes_its_nodes_along(spawn, ros_domain, tmp_path):
+@pytest.mark.parametrize("layout", ["composed", "processes"])
+def test_killed_abgs_takes_its_nodes_along(spawn, ros_domain, tmp_path, layout):
     out = tmp_path / "run"
     proc = spawn(
-        python_cmd(*ABGS, "run", "--engine", "graph", "--scenario", "split_mu", "--out", out),
+        python_cmd(*ABGS, *LONG_GRAPH_RUN, "--layout", layout, "--out", out),
         env=ros_domain,
     )
     wait_for(
         lambda: any(f.stat().st_size > 100_000 for f in out.glob("*.mcap")), 90, "the bag to grow"
     )
     children = descendants(proc.pid)
-    assert len(children) >= 4
+    assert len(children) >= LAYOUT_PROCESSES[layout]
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=5)
     wait_for(lambda: not alive(children), 10.0, "the nodes to die with their parent")

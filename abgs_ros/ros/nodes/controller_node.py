@@ -18,7 +18,12 @@ from rclpy.serialization import deserialize_message
 from ...errors import RunFailed
 from ...sim.schedule import Stepper
 from ..transport import contract as c
-from ..transport.handshake import Membership, check_inputs
+from ..transport.handshake import (
+    Membership,
+    check_inputs,
+    check_no_twin,
+    check_outputs_alone,
+)
 from ..transport.lockstep import (
     Inbox,
     deliver_all,
@@ -77,8 +82,11 @@ class ControllerLoop:
         return {name: len(c.CONSUMERS.get(name, ())) + 1 for name in self.pubs}  # + the recorder
 
     def matched(self) -> bool:
-        """Every output and input matched its peers (RunFailed when the run is off)."""
+        """Every output and input matched its peers (RunFailed when the run is off, or
+        when a node of another graph turned up here)."""
         self.membership.check()
+        check_no_twin(self.node)
+        check_outputs_alone(self.node, self.pubs)
         return publishers_matched(self.pubs, self._expected) and subscriptions_matched(
             self.inbox, self.required + self.delayed
         )

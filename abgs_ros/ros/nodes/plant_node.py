@@ -24,6 +24,7 @@ from ..transport.handshake import (
     RunOffer,
     check_alone,
     check_inputs,
+    check_no_twin,
     check_outputs_alone,
 )
 from ..transport.lockstep import (
@@ -144,6 +145,7 @@ class Plant:
         """Every awaited peer answered ready and every topic matched (RunFailed on a
         refusal or a second plant)."""
         self.open()
+        check_no_twin(self.node)
         check_outputs_alone(self.node, self.pubs)  # a second plant that started late
         return (
             self.wait_for <= self.offer.answers()

@@ -23,7 +23,13 @@ from ...io.bag import BagWriter, qos_profiles_yaml
 from ...io.bag_sink import BagSink
 from ...outputs import DirectoryLock, write_text_atomic
 from ..transport import contract as c
-from ..transport.handshake import DISCOVERY_SETTLE_S, check_alone, check_inputs, join_run
+from ..transport.handshake import (
+    DISCOVERY_SETTLE_S,
+    check_alone,
+    check_inputs,
+    check_no_twin,
+    join_run,
+)
 from ..transport.lockstep import Inbox, subscriptions_matched, wait_until
 from ..transport.messages import NS
 from .node_main import run_node
@@ -162,6 +168,7 @@ class Recorder:
 
     def matched(self) -> bool:
         self.membership.check()
+        check_no_twin(self.node)
         return subscriptions_matched(self.inbox, self._names)
 
     def begin(self) -> None:

@@ -66,14 +66,7 @@ def _string(payload: dict):
 def check_alone(node, outputs, settle_s: float = DISCOVERY_SETTLE_S) -> None:
     """RunFailed when this node's name or one of its ``outputs`` is taken here."""
     time.sleep(settle_s)
-    me = (node.get_name(), node.get_namespace())
-    twins = sum(1 for entry in node.get_node_names_and_namespaces() if tuple(entry) == me) - 1
-    if twins > 0:
-        raise RunFailed(
-            f"another node {node.get_fully_qualified_name()} is running in "
-            f"{where(node)}: stop it, or start this graph in another namespace "
-            "(--ros-args -r __ns:=/name) or domain"
-        )
+    check_no_twin(node)
     for topic in outputs:
         name = node.resolve_topic_name(topic)
         count = node.count_publishers(name)
@@ -83,6 +76,20 @@ def check_alone(node, outputs, settle_s: float = DISCOVERY_SETTLE_S) -> None:
                 "running there, or a stray node of an earlier run): stop it, or "
                 "use another namespace or domain"
             )
+
+
+def check_no_twin(node) -> None:
+    """RunFailed when another node of this node's name runs in its namespace (checked
+    again and again until step 0: discovery of a node started elsewhere may take
+    longer than one look)."""
+    me = (node.get_name(), node.get_namespace())
+    twins = sum(1 for entry in node.get_node_names_and_namespaces() if tuple(entry) == me) - 1
+    if twins > 0:
+        raise RunFailed(
+            f"another node {node.get_fully_qualified_name()} is running in "
+            f"{where(node)}: stop it, or start this graph in another namespace "
+            "(--ros-args -r __ns:=/name) or domain"
+        )
 
 
 def check_outputs_alone(node, publishers: dict) -> None:
