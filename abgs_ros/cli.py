@@ -274,7 +274,7 @@ def _compare_results(jobs: list, workers: int):
         pool.join()
         # a worker killed mid-write leaves its temporary file (outputs.temporary_name)
         for job in jobs:
-            for temp in Path(job[5]).glob(TEMPORARY_GLOB):
+            for temp in Path(job[-1]).glob(TEMPORARY_GLOB):  # the job's out
                 temp.unlink(missing_ok=True)
 
 

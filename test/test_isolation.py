@@ -84,6 +84,9 @@ def test_three_graphs_on_one_domain_give_their_solo_numbers(spawn, ros_domain, t
 
 @pytest.mark.parametrize("layout", ["composed", "processes"])
 def test_a_second_graph_in_one_namespace_refuses_at_once(spawn, ros_domain, tmp_path, layout):
+    """A first graph in ``layout`` runs; a second (composed: one process, so that its
+    start-up does not starve the first of the two cores) in the same namespace
+    refuses within seconds, and the first finishes exact."""
     first = abgs_run(
         spawn,
         ros_domain,
@@ -109,8 +112,6 @@ def test_a_second_graph_in_one_namespace_refuses_at_once(spawn, ros_domain, tmp_
         tmp_path / "second",
         "--namespace",
         "/shared",
-        "--layout",
-        layout,
     )
     status, _, err = finish(second, 60)
     assert status == 1

@@ -15,6 +15,8 @@ import sys
 import time
 from contextlib import contextmanager
 
+from rclpy.serialization import serialize_message
+
 from ...errors import Interrupted, RunFailed
 from ...sim.plant import PlantSession
 from ...sim.schedule import ACT, SENSE
@@ -110,10 +112,16 @@ class Plant:
         self._clock = time.perf_counter
         self._step_wall_s: list[float] = []
 
-    def _string(self, payload: dict):
+    def _string(self, payload: dict) -> bytes:
+        """A std_msgs/String of ``payload`` as JSON, serialized.  The JSON is padded with
+        spaces to a CDR length that is a multiple of 4: a reader in this process gets
+        the bytes padded to that length, one in another process unpadded, and the bag
+        should hold the same bytes whatever the layout."""
         msg = c.message_class(c.STRING)()
-        msg.data = json.dumps(payload)
-        return msg
+        text = json.dumps(payload)
+        # header 4 + length 4 + the UTF-8 text + its NUL
+        msg.data = text + " " * (-(9 + len(text.encode())) % 4)
+        return serialize_message(msg)
 
     def event(self, **payload) -> None:
         payload.setdefault("step", self.session.step_index)
@@ -217,33 +225,41 @@ class Plant:
 
     @contextmanager
     def guard(self):
-        """What a stop or a blocked publish means for a run this plant drives."""
+        """What a stop, a failure or a blocked publish means for a run this plant drives:
+        the others are told (so a graph started by hand does not wait for us)."""
         try:
             yield
-        except Interrupted as exc:
-            # tell the others, so a graph started by hand does not wait for us
-            self.status_pub.publish(
-                self._string(
-                    {
-                        "state": "interrupted",
-                        "run_id": self.run_id,
-                        "reason": str(exc),
-                        "steps": self.session.step_index,
-                    }
-                )
-            )
-            deliver_all([self.status_pub], 1.0)
+        except (Interrupted, RunFailed) as exc:
+            self._stopped(str(exc))
             raise
         except RuntimeError as exc:
             if "publish" not in str(exc):
                 raise
             # a reliable keep-last writer blocks, then fails, when a reader has not
             # acknowledged its oldest sample: that reader is a full history behind
-            raise RunFailed(
+            failure = RunFailed(
                 f"cannot publish at step {self.session.step_index}: a subscriber fell "
                 f"{c.LOCKSTEP_HISTORY_DEPTH} messages behind (an overloaded machine or a "
                 f"stalled node): {exc}"
-            ) from None
+            )
+            self._stopped(str(failure))
+            raise failure from None
+
+    def _stopped(self, reason: str) -> None:
+        try:
+            self.status_pub.publish(
+                self._string(
+                    {
+                        "state": "interrupted",
+                        "run_id": self.run_id,
+                        "reason": reason,
+                        "steps": self.session.step_index,
+                    }
+                )
+            )
+            deliver_all([self.status_pub], 1.0)
+        except RuntimeError:
+            pass  # the context is going: the others see the plant leave instead
 
     def run(self) -> int:
         """The plant alone in its process: the lockstep over topics."""

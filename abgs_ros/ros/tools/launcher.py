@@ -80,7 +80,7 @@ class Process:
 
 
 #: how the four nodes are put into processes, started in this order (docs/design.md
-#: section 5): ``processes`` is what four ``ros2 run`` give; ``composed`` is ``ros2 run
+#: section 12): ``processes`` is what four ``ros2 run`` give; ``composed`` is ``ros2 run
 #: abgs_ros graph``; ``split`` keeps the whole lockstep (plant and both controllers) in
 #: one process and the recorder, which only listens, in another: of the two-process
 #: splits measured it is the fastest (README, "Speed")

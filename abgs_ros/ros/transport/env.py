@@ -29,7 +29,7 @@ DISCOVERY_VARIABLES = (
 LOCALHOST = "LOCALHOST"
 
 #: Fast DDS settings the graph's processes get unless the user set the variable
-#: (docs/design.md section 7 has the measurements): synchronous publication (the data
+#: (docs/design.md section 12 has the measurements): synchronous publication (the data
 #: leaves in the publishing thread, no hand-over to Fast DDS's sending thread; Kilted's
 #: default, set so that an older default or a profile cannot make it asynchronous, which
 #: measured 30 % slower for four processes).  Transports stay Fast DDS's default, shared
