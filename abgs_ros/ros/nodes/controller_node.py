@@ -31,8 +31,8 @@ from ..transport.lockstep import (
     subscriptions_matched,
     wait_until,
 )
-from ..transport.messages import decode, encode
-from ..transport.rclpy_adapter import raw_publisher, take
+from ..transport.messages import CODECS, decode
+from ..transport.rclpy_adapter import raw_publisher
 
 IDLE_WAIT_S = 0.2
 #: steps between two checks that each input still has exactly one publisher
@@ -62,11 +62,8 @@ class ControllerLoop:
         }
         self._publish = {name: raw_publisher(pub) for name, pub in self.pubs.items()}
         self.required = list(stage.current)
-        by_name = {
-            name: (sub.handle, self.inbox.types[name])
-            for name, sub in self.inbox.subscriptions.items()
-        }
-        self._current = [(name, *by_name[name]) for name in self.required]
+        self._decoders = {i.topic: CODECS[i.topic][0] for i in stage.inputs}
+        self._encoders = {name: CODECS[name][1] for name in stage.outputs}
         self.delayed = list(stage.delayed)
         self.before_start = {i.topic: i.before_start for i in stage.inputs}
         self.input_timeout_s = input_timeout_s
@@ -126,24 +123,14 @@ class ControllerLoop:
 
     def take_current(self, timeout_s: float) -> dict | None:
         """The messages of this step's current inputs, or None (what came is kept)."""
-        queues = self.inbox.queues
-        got = {}
-        for name, handle, cls in self._current:  # the usual step: each is there, in order
-            if queues[name]:
-                break
-            data = take(handle, cls, True)
-            if data is None:
-                break
-            got[name] = data
-        else:
+        got = self.inbox.take_each(self.required)
+        if got is not None:
             return got
-        for name, data in got.items():
-            queues[name].append(data)
         got = self.inbox.take_step(self.required, timeout_s, poll_all=False)
         if len(got) == len(self.required):
             return got
         for name, msg in got.items():
-            queues[name].appendleft(msg)
+            self.inbox.queues[name].appendleft(msg)
         return None
 
     def done(self) -> bool:
@@ -167,12 +154,13 @@ class ControllerLoop:
     def step(self, got: dict) -> None:
         """One step from its current inputs ``got``: take the delayed ones, compute,
         publish, then the work that may wait (``after_publish``)."""
-        values = {name: decode(name, data) for name, data in got.items()}
+        decoders = self._decoders
+        values = {name: decoders[name](data) for name, data in got.items()}
         if self.delayed:
             self._delayed_values(values)
-        publish = self._publish
+        publish, encoders = self._publish, self._encoders
         for name, value in self.stepper.step(values).items():
-            publish[name](encode(name, value))
+            publish[name](encoders[name](value))
         self.steps += 1
         if self.steps % CROWD_CHECK_STEPS == 0:
             check_inputs(self.inbox, self.required, self.node)
@@ -191,7 +179,9 @@ class ControllerLoop:
         """The delayed inputs' values of step k - 1 (their defaults at step 0)."""
         wanted = [n for n in self.delayed if n not in self.lost] if self.steps > 0 else []
         if wanted:
-            extra = self.inbox.take_step(wanted, self.input_timeout_s, poll_all=False)
+            extra = self.inbox.take_each(wanted) or self.inbox.take_step(
+                wanted, self.input_timeout_s, poll_all=False
+            )
             for name in wanted:
                 if name in extra:
                     self.last[name] = extra[name]

@@ -189,8 +189,12 @@ class Plant:
         """The controllers' commands of this step, or their fallbacks (a controller
         silent for ``timeout_s`` is replaced for the rest of the run)."""
         lost = self.lost
-        waiting = [n for n, who in CONTROLLERS.items() if who not in lost] if lost else COMMANDS
-        got = self.inbox.take_step(waiting, timeout_s)
+        got = None if lost else self.inbox.take_each(COMMANDS)
+        if got is not None:
+            self.inbox.poll()  # a second command of this step shows up here
+        else:
+            waiting = [n for n, who in CONTROLLERS.items() if who not in lost]
+            got = self.inbox.take_step(waiting, timeout_s)
         for name, who in CONTROLLERS.items():
             queue = self.inbox.queues[name]
             if not queue and name in got:

@@ -63,6 +63,26 @@ class Inbox:
                 n += 1
         return n
 
+    def take_each(self, names: Iterable[str]) -> dict | None:
+        """One message from each of ``names`` if every one is here already (queued, or
+        received and not yet taken), without waiting; else None, and what was taken
+        stays queued, in order.  The usual step of a consumer in its producer's process,
+        where delivery happens inside ``publish()``: no loop, no clock, no wait set."""
+        queues, by_name, types, raw = self.queues, self._by_name, self.types, self.raw
+        got = {}
+        for name in names:
+            queue = queues[name]
+            if queue:
+                got[name] = queue.popleft()
+                continue
+            data = take(by_name[name], types[name], raw)
+            if data is None:
+                for taken_name, taken in got.items():
+                    queues[taken_name].appendleft(taken)
+                return None
+            got[name] = data
+        return got
+
     def take_all(self, name: str) -> list:
         """Every message of ``name`` received so far (queued ones first), in order."""
         queue = self.queues[name]
