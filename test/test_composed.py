@@ -103,17 +103,45 @@ def test_outside_processes_see_the_composed_nodes(spawn, ros_domain, tmp_path):
     assert metrics["namespace"] == "/echo_ns"
 
 
+def test_a_dead_bag_writer_fails_the_run_in_one_line(spawn, ros_domain, tmp_path):
+    """The recorder's helper process (io/bag_sink.py) killed mid-run: the run fails,
+    saying so in one line; no metrics.json."""
+    import os
+    import signal
+
+    from test_isolation import pid_of
+
+    out = tmp_path / "run"
+    run = spawn(
+        python_cmd(
+            "-m", "abgs_ros.cli", "run", "--engine", "graph", "--scenario", "split_mu",
+            "--set", "scenarios.split_mu.brake_request_nm=0",
+            "--set", "scenarios.split_mu.duration_s=120", "--out", out,
+        ),
+        env=ros_domain,
+    )  # fmt: skip
+    deadline = time.monotonic() + 60
+    while not any(f.stat().st_size > 100_000 for f in out.glob("*.mcap")):
+        assert time.monotonic() < deadline and run.poll() is None, run.err()
+        time.sleep(0.1)
+    os.kill(pid_of("abgs_ros.io.bag_sink", run.pid), signal.SIGKILL)
+    assert run.wait(timeout=60) == 1
+    lines = run.err().strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in run.err(), run.err()
+    assert lines[0].startswith("abgs: error:") and "bag writer process" in lines[0], lines
+    assert not (out / "metrics.json").exists()
+
+
 @pytest.mark.parametrize(
-    "nodes, why",
+    "args, why",
     [
-        ("plant,nobody", "unknown node(s) nobody"),
-        ("recorder,slip_controller", "without the plant"),
+        (["--nodes", "plant,nobody"], "unknown node(s) nobody"),
+        (["--nodes", "recorder,slip_controller"], "without the plant"),
+        (["--ros-args", "-p"], "--ros-args"),
     ],
 )
-def test_graph_refuses_a_set_it_cannot_drive(spawn, ros_domain, nodes, why):
-    proc = spawn(
-        python_cmd("-m", "abgs_ros.ros.nodes.graph_node", "--nodes", nodes), env=ros_domain
-    )
+def test_graph_refuses_a_set_it_cannot_drive(spawn, ros_domain, args, why):
+    proc = spawn(python_cmd("-m", "abgs_ros.ros.nodes.graph_node", *args), env=ros_domain)
     assert proc.wait(timeout=30) == 2
     lines = proc.err().strip().splitlines()
     assert len(lines) == 1 and why in lines[0], lines

@@ -189,3 +189,47 @@ def test_series_ending_before_brake_onset_gives_metrics(tmp_path, capsys):
     assert metrics["stopped"] is False and metrics["stopping_distance_m"] is None
     assert metrics["sim_time_s"] == pytest.approx(0.2)
     assert "Traceback" not in capsys.readouterr().err
+
+
+def _graph_bag_kib(tmp_path: Path) -> int:
+    """The size of a whole straight_dry / abs graph run's directory (KiB)."""
+    out = tmp_path / "whole"
+    proc = subprocess.run(
+        [str(ABGS), "run", "--scenario", "straight_dry", "--mode", "abs", "--engine", "graph"]
+        + ["--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return sum(f.stat().st_size for f in out.iterdir()) // 1024
+
+
+@pytest.mark.parametrize("layout", ["composed", "split"])
+def test_full_disk_during_a_graph_run(mountable, ros_domain, tmp_path, layout):
+    """The bag's file system fills up early in the run, or just before its end (the
+    last chunk, the summary, metadata.yaml): exit 1, one line naming the file and the
+    cause, no metrics.json, no temporary file.  Composed, the bag is written by a helper
+    process beside the plant; split, by the recorder's own process."""
+    whole_kib = _graph_bag_kib(tmp_path)
+    for size_kib in (256, (whole_kib - 24) // 4 * 4):
+        mp = tmp_path / f"full{size_kib}"
+        status, out, err, left = in_tmpfs(
+            mp,
+            f"size={size_kib}k",
+            "run",
+            "--scenario",
+            "straight_dry",
+            "--mode",
+            "abs",
+            "--engine",
+            "graph",
+            "--layout",
+            layout,
+            "--out",
+            str(mp / "r"),
+        )
+        line = assert_one_error(status, out, err, 1, str(mp / "r"))
+        assert "No space left" in line, (size_kib, line)
+        assert "metrics.json" not in left, (size_kib, left)
+        assert not [name for name in left if ".tmp" in name], (size_kib, left)

@@ -297,8 +297,14 @@ class BagWriter:
         finally:
             self._file.close()
         tmp = self.metadata_path.with_name(self.metadata_path.name + ".tmp")
-        tmp.write_text(dump_yaml({"rosbag2_bagfile_information": info}), encoding="utf-8")
-        os.replace(tmp, self.metadata_path)
+        try:
+            tmp.write_text(dump_yaml({"rosbag2_bagfile_information": info}), encoding="utf-8")
+            os.replace(tmp, self.metadata_path)
+        except OSError as exc:  # a full disk: no half metadata.yaml, and the path named
+            tmp.unlink(missing_ok=True)
+            if exc.filename is None:
+                exc.filename = str(self.metadata_path)
+            raise
 
     def __enter__(self) -> BagWriter:
         return self

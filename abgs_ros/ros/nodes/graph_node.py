@@ -274,7 +274,10 @@ def parse(argv: list[str]) -> tuple[tuple[str, ...], list[str]]:
         default=list(NODES),
         help=f"comma-separated nodes to host (default: all: {','.join(NODES)})",
     )
-    own = remove_ros_args(args=["graph", *argv])[1:]
+    try:
+        own = remove_ros_args(args=["graph", *argv])[1:]
+    except Exception as exc:  # noqa: BLE001 - rclpy's RCLInvalidROSArgsError and kin
+        raise BadInput(f"--ros-args: {exc}".splitlines()[0]) from None
     args = parser.parse_args(own)
     ros = argv[argv.index("--ros-args") :] if "--ros-args" in argv else []
     return check_nodes(args.nodes), ros

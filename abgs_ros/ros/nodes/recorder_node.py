@@ -19,7 +19,7 @@ from rclpy.serialization import deserialize_message
 
 from ... import shutdown
 from ...errors import Interrupted, RunFailed
-from ...io.bag import BagWriter, qos_profiles_yaml
+from ...io.bag import BagError, BagWriter, qos_profiles_yaml
 from ...io.bag_sink import BagSink
 from ...outputs import DirectoryLock, write_text_atomic
 from ..transport import contract as c
@@ -186,13 +186,20 @@ class Recorder:
         except RunFailed:
             self._close_incomplete("failed")
             raise
-        except OSError as exc:  # a full disk, mostly: name the file, not only the cause
-            failure = RunFailed(f"cannot write {self.writer.mcap_path}: {exc.strerror or exc}")
+        except (OSError, BagError) as exc:  # a full disk, mostly, or the writer's helper gone
+            failure = self._write_failure(exc)
             try:
                 self.writer.close(self._custom_data("failed"))
-            except OSError:
+            except (OSError, BagError):
                 pass
             raise failure from None
+
+    def _write_failure(self, exc: Exception) -> RunFailed:
+        """One line naming the file and the cause of a failed bag write."""
+        if isinstance(exc, OSError):
+            path = exc.filename or self.writer.mcap_path
+            return RunFailed(f"cannot write {path}: {exc.strerror or exc}")
+        return RunFailed(f"cannot write the bag in {self.out}: {exc}")
 
     def run(self) -> int:
         """The recorder alone in its process: take batches until the run is complete."""
@@ -222,9 +229,12 @@ class Recorder:
     def _close_incomplete(self, why: str) -> None:
         try:
             self.drain()
-        except RunFailed:
+        except (RunFailed, OSError, BagError):
             pass  # what came is in the bag; the reason is already on its way out
-        self.finish(interrupted=True, status=why)
+        try:
+            self.finish(interrupted=True, status=why)
+        except RunFailed:
+            pass  # the bag could not be finished either; the first reason stands
         if self.counts[c.CLOCK_TOPIC.name] == 0:
             # the run never started: a bag of no step is no record of anything
             for path in (self.writer.mcap_path, self.writer.metadata_path):
@@ -255,7 +265,10 @@ class Recorder:
         lost = {} if interrupted else self._unexplained(missing)
         with shutdown.deferred():
             incomplete = lost or (steps is None and not interrupted)
-            self.writer.close(self._custom_data("incomplete" if incomplete else status))
+            try:
+                self.writer.close(self._custom_data("incomplete" if incomplete else status))
+            except (OSError, BagError) as exc:
+                raise self._write_failure(exc) from None
         if interrupted:
             self.node.get_logger().warning(f"bag closed before the run finished: {self.out}")
             return 0

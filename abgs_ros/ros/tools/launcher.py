@@ -3,9 +3,9 @@
 parameter file for ``ros2 launch`` users.
 
 Layouts (:data:`LAYOUTS`): ``composed``, the four nodes in one process on one thread
-(``graph``, ros/nodes/graph_node.py; the default: the fastest); ``split``, plant and
-recorder in one process, both controllers in another; ``processes``, one process per
-node, as four ``ros2 run``.  All three run the same stages of the same schedule, so
+(``graph``, ros/nodes/graph_node.py; the default: the fastest); ``split``, the plant
+and both controllers in one process, the recorder in another; ``processes``, one
+process per node, as four ``ros2 run``.  All three run the same stages of the same schedule, so
 they give the same numbers bit for bit.
 
 Isolation: every run gets a namespace of its own (``/abgs_<hex>`` unless the caller
@@ -46,6 +46,7 @@ from ... import shutdown
 from ...errors import BadInput, Interrupted, RunFailed
 from ...exit_status import BAD_INPUT
 from ...model.params import Config, parameter_file
+from ...outputs import write_text_atomic
 from ..transport.contract import STEPPING
 from ..transport.env import node_environment
 
@@ -152,15 +153,17 @@ def stop_all(procs, steps=STOP_STEPS) -> None:
 
 
 def _error_line(log: Path) -> str:
-    """The process's own one-line error (``<who>: error: ...``), else its last lines."""
+    """The process's own one line (``<who>: error: ...`` or ``<who>: stopped: ...``),
+    else its last lines."""
     try:
         lines = log.read_text(errors="replace").strip().splitlines()
     except OSError:
         return ""
     for line in reversed(lines):
-        head, sep, rest = line.partition(": error: ")
-        if sep and head and " " not in head:
-            return rest
+        for marker in (": error: ", ": stopped: "):
+            head, sep, rest = line.partition(marker)
+            if sep and head and " " not in head:
+                return rest
     return " | ".join(lines[-3:])
 
 
@@ -243,7 +246,11 @@ def run_graph(
     params["/**"]["ros__parameters"]["recorder"] = {"output_dir": str(out.resolve())}
     logs = Path(tempfile.mkdtemp(prefix="abgs-graph-"))
     params_file = logs / "parameters.yaml"
-    params_file.write_text(yaml.safe_dump(params, sort_keys=False))
+    params_text = yaml.safe_dump(params, sort_keys=False)
+    params_file.write_text(params_text)
+    # before the run, not after: metrics.json, written last by the recorder, must stay
+    # the last file of a complete run
+    write_text_atomic(out / "parameters.yaml", params_text)
     env = node_environment(domain_id)
     if log is not None:
         log(
@@ -269,6 +276,7 @@ def run_graph(
     except Interrupted as exc:
         shutdown.ignore_further()
         stop_all(list(procs.values()))
+        (out / "metrics.json").unlink(missing_ok=True)
         kept = any(out.glob("*.mcap"))
         raise Interrupted(
             exc.signum,
@@ -276,6 +284,11 @@ def run_graph(
             if kept
             else "no bag written",
         ) from None
+    except BaseException:
+        # a run that failed, whatever its nodes wrote, leaves no complete-looking directory
+        stop_all(list(procs.values()))
+        (out / "metrics.json").unlink(missing_ok=True)
+        raise
     finally:
         stop_all(list(procs.values()))
     metrics_path = out / "metrics.json"
@@ -284,9 +297,15 @@ def run_graph(
             f"the recorder wrote no metrics.json (logs in {logs}): "
             f"{_error_line(logs / (_host_of('recorder', processes) + '.log'))}"
         )
-    (out / "parameters.yaml").write_text(params_file.read_text())
+    metrics = json.loads(metrics_path.read_text())
+    metrics["layout"] = layout  # the recorder cannot know it; metrics.json says it
+    try:
+        write_text_atomic(metrics_path, json.dumps(metrics, indent=2) + "\n")
+    except RunFailed:
+        metrics_path.unlink(missing_ok=True)  # still the last file: without it, no run
+        raise
     shutil.rmtree(logs, ignore_errors=True)  # kept only when the run failed (named in the error)
-    return json.loads(metrics_path.read_text())
+    return metrics
 
 
 def _host_of(node: str, processes) -> str:
