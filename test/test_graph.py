@@ -36,6 +36,7 @@ NOT_PHYSICS = {
     "median_step_us",
     "run_id",
     "namespace",
+    "layout",
 }
 STEP_NAMES = ["/" + t.name.lstrip("/") for t in STEP_TOPICS]
 _DOMAINS = iter(range(100 + os.getpid() % 40 * 2, 200))  # conftest: 1..100, replay: 200..229

@@ -74,6 +74,8 @@ class ControllerLoop:
         self.steps = 0
         self.string_type = c.message_class(c.STRING)
         self._expected = self.expected_subscribers()
+        #: set by a host that times this loop's steps (graph_node.Watchdog)
+        self.watchdog = None
 
     def expected_subscribers(self) -> dict[str, int]:
         return {name: len(c.CONSUMERS.get(name, ())) + 1 for name in self.pubs}  # + the recorder
@@ -159,8 +161,14 @@ class ControllerLoop:
         if self.delayed:
             self._delayed_values(values)
         publish, encoders = self._publish, self._encoders
-        for name, value in self.stepper.step(values).items():
+        outputs = self.stepper.step(values)
+        watchdog = self.watchdog
+        if watchdog is not None:
+            watchdog.paused = True  # a publish blocked by a slow reader is no stall of ours
+        for name, value in outputs.items():
             publish[name](encoders[name](value))
+        if watchdog is not None:
+            watchdog.paused = False
         self.steps += 1
         if self.steps % CROWD_CHECK_STEPS == 0:
             check_inputs(self.inbox, self.required, self.node)

@@ -62,19 +62,26 @@ class Watchdog:
     def __init__(self, timeout_s: float):
         self.timeout_s = timeout_s
         self.armed = False
+        #: set while a controller publishes: a publish that blocks on a reader a full
+        #: history behind ends in rclpy's own error, and is no stall of the controller
+        self.paused = False
         self._previous = signal.signal(signal.SIGALRM, self._fire)
 
     def _fire(self, _signum, _frame) -> None:
-        if self.armed:  # a late alarm after the step ended is no stall
-            self.armed = False
-            raise Stalled
+        if not self.armed:  # a late alarm after the step ended is no stall
+            return
+        if self.paused:
+            signal.setitimer(signal.ITIMER_REAL, self.timeout_s)
+            return
+        self.armed = False
+        raise Stalled
 
     def arm(self) -> None:
         self.armed = True
         signal.setitimer(signal.ITIMER_REAL, self.timeout_s)
 
     def disarm(self) -> None:
-        self.armed = False
+        self.armed = self.paused = False
         signal.setitimer(signal.ITIMER_REAL, 0.0)
 
     def close(self) -> None:
@@ -178,6 +185,8 @@ class Host:
         recorder = self.recorder
         watchdog = Watchdog(plant.fallback_timeout_s)
         live = dict(self.loops)
+        for loop in live.values():
+            loop.watchdog = watchdog
         steps_since = 0
         try:
             with plant.guard():

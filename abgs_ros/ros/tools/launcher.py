@@ -212,6 +212,23 @@ def _start(procs: dict, name: str, cmd: list[str], env: dict, logs: Path) -> Non
         )
 
 
+def _prepare(config: Config, scenario: str, mode: str, out: Path, logs: Path) -> Path:
+    """The output directory emptied of an earlier run's files, and the nodes' parameter
+    file (in ``logs``, and a copy in ``out``); returns the file the nodes are given."""
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in ("metrics.json", "metadata.yaml", "parameters.yaml"):
+        (out / stale).unlink(missing_ok=True)
+    params = parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
+    params["/**"]["ros__parameters"]["recorder"] = {"output_dir": str(out.resolve())}
+    params_file = logs / "parameters.yaml"
+    params_text = yaml.safe_dump(params, sort_keys=False)
+    params_file.write_text(params_text)
+    # before the run, not after: metrics.json, written last by the recorder, must stay
+    # the last file of a complete run
+    write_text_atomic(out / "parameters.yaml", params_text)
+    return params_file
+
+
 def run_graph(
     config: Config,
     scenario: str,
@@ -238,19 +255,9 @@ def run_graph(
     if out is None:
         out = Path("runs") / f"{scenario}-{mode}-graph-{time.strftime('%Y%m%d-%H%M%S')}"
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in ("metrics.json", "metadata.yaml", "parameters.yaml"):
-        (out / stale).unlink(missing_ok=True)
     namespace = new_namespace() if namespace is None else check_namespace(namespace)
-    params = parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
-    params["/**"]["ros__parameters"]["recorder"] = {"output_dir": str(out.resolve())}
     logs = Path(tempfile.mkdtemp(prefix="abgs-graph-"))
-    params_file = logs / "parameters.yaml"
-    params_text = yaml.safe_dump(params, sort_keys=False)
-    params_file.write_text(params_text)
-    # before the run, not after: metrics.json, written last by the recorder, must stay
-    # the last file of a complete run
-    write_text_atomic(out / "parameters.yaml", params_text)
+    params_file = _prepare(config, scenario, mode, out, logs)
     env = node_environment(domain_id)
     if log is not None:
         log(
@@ -291,6 +298,11 @@ def run_graph(
         raise
     finally:
         stop_all(list(procs.values()))
+    return _finish(out, logs, processes, layout)
+
+
+def _finish(out: Path, logs: Path, processes, layout: str) -> dict:
+    """The recorder's metrics.json of a run that ended well, with the layout added."""
     metrics_path = out / "metrics.json"
     if not metrics_path.exists():
         raise GraphError(
