@@ -104,10 +104,10 @@ def exact_or_honest(status: int, err: str, out, scenario: str, mode: str, overri
 def test_a_second_graph_in_one_namespace_refuses_at_once(spawn, ros_domain, tmp_path, layout):
     """A first graph in ``layout`` runs; a second (composed: one process, so that its
     start-up does not starve the first of the two cores) starts in the same namespace.
-    It refuses within seconds, naming the namespace, and the first finishes exact.  If
-    DDS discovery has not shown the two graphs to each other before the second's step
-    0 (it took 0.1-2.5 s here), each still gives its solo numbers or fails saying why:
-    never a mix."""
+    It refuses within seconds, naming the namespace.  Each run gives its solo numbers
+    or fails saying why, never a mix: if DDS discovery shows the two graphs to each
+    other late (it took 0.1-2.5 s here), the second may run alone, or make the first
+    void its run."""
     first = abgs_run(
         spawn,
         ros_domain,
@@ -131,12 +131,12 @@ def test_a_second_graph_in_one_namespace_refuses_at_once(spawn, ros_domain, tmp_
     status, _, err = finish(second, 60)
     refusal = exact_or_honest(status, err, tmp_path / "second", "straight_dry", "abs")
     assert time.monotonic() - started < 20
+    if refusal is not None:
+        assert "namespace /shared" in refusal, refusal
+    # a second graph that saw the first only after its plant's publishers were made may
+    # void the first (two publishers on its inputs): honest, never mixed
     status, _, first_err = finish(first)
-    first_failure = exact_or_honest(
-        status, first_err, tmp_path / "first", "split_mu", "integrated", COASTING
-    )
-    if refusal is not None and "namespace /shared" in refusal and "publisher" not in refusal:
-        assert first_failure is None, first_err  # refused before step 0: the first untouched
+    exact_or_honest(status, first_err, tmp_path / "first", "split_mu", "integrated", COASTING)
 
 
 def node(spawn, env, name, *params):
