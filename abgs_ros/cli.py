@@ -181,7 +181,6 @@ def _run_one(config, scenario, mode, engine, out, progress, write_series, graph)
 def layout_arg(p) -> None:
     p.add_argument(
         "--layout",
-        default=DEFAULT_LAYOUT,
         choices=LAYOUT_NAMES,
         help="graph engine: how the four nodes share processes: composed (one process, "
         "the fastest; the default), split (plant and controllers / recorder), "
@@ -189,10 +188,19 @@ def layout_arg(p) -> None:
     )
 
 
+def _layout(args) -> str:
+    """The graph engine's layout; BadInput when one is given for the in-process engine
+    (it would be ignored, and the user would believe the run used it)."""
+    if args.layout is not None and args.engine != "graph":
+        raise BadInput(f"--layout {args.layout}: applies to --engine graph only")
+    return args.layout or DEFAULT_LAYOUT
+
+
 # ----------------------------------------------------------------- commands
 def cmd_run(args) -> int:
     config = _config(args)
     config.scenario(args.scenario)
+    layout = _layout(args)
     out = Path(args.out) if args.out else _default_out(args.scenario, args.mode, args.engine)
     if args.engine == "graph" and args.namespace is not None:
         from .ros.tools.launcher import check_namespace
@@ -208,7 +216,7 @@ def cmd_run(args) -> int:
         out,
         progress,
         namespace=getattr(args, "namespace", None),
-        layout=args.layout,
+        layout=layout,
     )
     if progress:
         sys.stderr.write("\n")
@@ -310,6 +318,7 @@ def markdown_table(rows: list[dict]) -> str:
 
 def cmd_compare(args) -> int:
     config = _config(args)
+    layout = _layout(args)
     # a name listed twice would be two runs writing one directory
     scenarios = (
         list(dict.fromkeys(args.scenarios))
@@ -332,7 +341,7 @@ def cmd_compare(args) -> int:
     files = [Path(f) for f in args.params_file] if args.params_file else None
     overrides = _overrides(args.set)
     jobs = [
-        (files, overrides, s, m, args.engine, args.layout, out / f"{s}-{m}")
+        (files, overrides, s, m, args.engine, layout, out / f"{s}-{m}")
         for s in scenarios
         for m in modes
     ]

@@ -15,10 +15,21 @@ from .exit_status import BAD_INPUT
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse with a one-line error and status 2 (``--help`` still prints usage)."""
+    """argparse with a one-line error and status 2 (``--help`` still prints usage).
+    ``label`` starts the line: ``abgs`` for the command's parts, a node's name for a
+    node executable."""
+
+    def __init__(self, *args, label: str = "abgs", **kwargs):
+        super().__init__(*args, **kwargs)
+        self.label = label
 
     def error(self, message: str):  # noqa: D102 - argparse's hook
-        print(f"abgs: error: {self.prog}: {message}", file=sys.stderr)
+        head = (
+            f"{self.label}: error:"
+            if self.label == self.prog
+            else f"{self.label}: error: {self.prog}:"
+        )
+        print(f"{head} {message}", file=sys.stderr)
         sys.exit(BAD_INPUT)
 
 

@@ -276,7 +276,7 @@ def parse(argv: list[str]) -> tuple[tuple[str, ...], list[str]]:
 
     from ...cliargs import Parser, name_list
 
-    parser = Parser(prog="graph", description=__doc__.split("\n\n")[0])
+    parser = Parser(prog="graph", label="graph", description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--nodes",
         type=name_list,
