@@ -15,16 +15,11 @@ import time
 from pathlib import Path
 
 from . import shutdown
-from .cliargs import Parser, name_list, number
+from .cliargs import DEFAULT_LAYOUT, Parser, layout_arg, name_list, number, selected_layout
 from .errors import AbgsError, BadInput, Interrupted, RunFailed, io_error
 from .exit_status import FAILED, INTERRUPTED
 from .model.schema import MODES  # light: math and dataclasses only
 from .outputs import TEMPORARY_GLOB, DirectoryLock, check_writable_dir, write_text_atomic
-
-#: the graph engine's layouts (ros/tools/launcher.py LAYOUTS; named here so that the
-#: command line is built without importing the launcher)
-LAYOUT_NAMES = ("composed", "split", "processes")
-DEFAULT_LAYOUT = LAYOUT_NAMES[0]
 
 # numba, numpy and the configuration load lazily (in the commands): the stop signals'
 # handlers are then in place before the slow imports, not after them
@@ -178,29 +173,11 @@ def _run_one(config, scenario, mode, engine, out, progress, write_series, graph)
     return metrics
 
 
-def layout_arg(p) -> None:
-    p.add_argument(
-        "--layout",
-        choices=LAYOUT_NAMES,
-        help="graph engine: how the four nodes share processes: composed (one process, "
-        "the fastest; the default), split (plant and controllers / recorder), "
-        "processes (one each, as ros2 run gives)",
-    )
-
-
-def _layout(args) -> str:
-    """The graph engine's layout; BadInput when one is given for the in-process engine
-    (it would be ignored, and the user would believe the run used it)."""
-    if args.layout is not None and args.engine != "graph":
-        raise BadInput(f"--layout {args.layout}: applies to --engine graph only")
-    return args.layout or DEFAULT_LAYOUT
-
-
 # ----------------------------------------------------------------- commands
 def cmd_run(args) -> int:
     config = _config(args)
     config.scenario(args.scenario)
-    layout = _layout(args)
+    layout = selected_layout(args)
     out = Path(args.out) if args.out else _default_out(args.scenario, args.mode, args.engine)
     if args.engine == "graph" and args.namespace is not None:
         from .ros.tools.launcher import check_namespace
@@ -318,7 +295,7 @@ def markdown_table(rows: list[dict]) -> str:
 
 def cmd_compare(args) -> int:
     config = _config(args)
-    layout = _layout(args)
+    layout = selected_layout(args)
     # a name listed twice would be two runs writing one directory
     scenarios = (
         list(dict.fromkeys(args.scenarios))

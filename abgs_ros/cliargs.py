@@ -77,3 +77,29 @@ def name_list(text: str) -> list[str]:
     if not text.strip() or any(not item for item in items):
         raise argparse.ArgumentTypeError(f"expected a comma-separated list of names, got {text!r}")
     return items
+
+
+#: the graph engine's layouts (ros/tools/launcher.py LAYOUTS; named here so that the
+#: command line is built without importing the launcher)
+LAYOUT_NAMES = ("composed", "split", "processes")
+DEFAULT_LAYOUT = LAYOUT_NAMES[0]
+
+
+def layout_arg(p) -> None:
+    p.add_argument(
+        "--layout",
+        choices=LAYOUT_NAMES,
+        help="graph engine: how the four nodes share processes: composed (one process, "
+        "the fastest; the default), split (plant and controllers / recorder), "
+        "processes (one each, as ros2 run gives)",
+    )
+
+
+def selected_layout(args) -> str:
+    """The graph engine's layout; BadInput when one is given for the in-process engine
+    (it would be ignored, and the user would believe the run used it)."""
+    if args.layout is not None and args.engine != "graph":
+        from .errors import BadInput
+
+        raise BadInput(f"--layout {args.layout}: applies to --engine graph only")
+    return args.layout or DEFAULT_LAYOUT
