@@ -477,7 +477,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"abgs: error: {io_error(exc)}", file=sys.stderr)
         return FAILED
     finally:
-        shutdown.restore()
+        # after a stop signal the process is on its way out (compare's pool is still
+        # being joined): a second signal stays ignored, or it would kill the exit
+        if shutdown.received() is None:
+            shutdown.restore()
 
 
 if __name__ == "__main__":

@@ -68,11 +68,14 @@ def deferred():
 
 
 def ignore_further() -> None:
-    """From now on every stop signal is ignored (the shutdown is under way)."""
+    """From now on every stop signal is ignored (the shutdown is under way).  Ignored
+    by the kernel, not by a Python handler: Python puts its own handlers back to the
+    default while the interpreter finalizes, and a second Ctrl-C arriving then would
+    kill the exit (status -2 instead of 130)."""
     if _state["first"] is None:
         _state["first"] = int(signal.SIGINT)
     for sig in STOP_SIGNALS:
-        signal.signal(sig, _handler)
+        signal.signal(sig, signal.SIG_IGN)
 
 
 def received() -> int | None:
