@@ -31,7 +31,7 @@ from ..transport.lockstep import (
     subscriptions_matched,
     wait_until,
 )
-from ..transport.messages import CODECS, decode
+from ..transport.messages import CODECS
 from ..transport.rclpy_adapter import raw_publisher
 
 IDLE_WAIT_S = 0.2
@@ -200,7 +200,9 @@ class ControllerLoop:
                     )
         for name in self.delayed:
             values[name] = (
-                decode(name, self.last[name]) if name in self.last else self.before_start[name]
+                self._decoders[name](self.last[name])
+                if name in self.last
+                else self.before_start[name]
             )
 
     def run(self) -> int:

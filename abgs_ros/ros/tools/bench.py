@@ -23,17 +23,15 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ...model.params import load_config, parse_override
+from ..transport.env import TRANSPORT_DEFAULTS
 
 PING_PONG_PAIRS = 5
 LAYOUTS = ("composed", "split", "processes")
 #: Fast DDS settings compared for the multi-process layouts (env variables; the first
 #: is what the launcher sets by default, ros/transport/env.py)
 TRANSPORTS = {
-    "shm+udp, synchronous (default)": {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS"},
-    "udpv4 only, synchronous": {
-        "RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS",
-        "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4",
-    },
+    "shm+udp, synchronous (default)": dict(TRANSPORT_DEFAULTS),
+    "udpv4 only, synchronous": {**TRANSPORT_DEFAULTS, "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"},
     "shm+udp, asynchronous": {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"},
 }
 
