@@ -27,6 +27,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <!-- share/abgs_ros/config and the .msg files (model/params.py, io/msgdefs.py, launch/) -->
   <exec_depend>ament_index_python</exec_depend>

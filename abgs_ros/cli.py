@@ -19,7 +19,7 @@ from .cliargs import DEFAULT_LAYOUT, Parser, layout_arg, name_list, number, sele
 from .errors import AbgsError, BadInput, Interrupted, RunFailed, io_error
 from .exit_status import FAILED, INTERRUPTED
 from .model.schema import MODES  # light: math and dataclasses only
-from .outputs import TEMPORARY_GLOB, DirectoryLock, check_writable_dir, write_text_atomic
+from .outputs import DirectoryLock, check_writable_dir, write_text_atomic
 
 # numba, numpy and the configuration load lazily (in the commands): the stop signals'
 # handlers are then in place before the slow imports, not after them
@@ -220,143 +220,10 @@ def fallback_message(fallbacks: list[dict]) -> str:
     )
 
 
-def _compare_job(job):
-    """One run of a comparison; errors come back as values (AbgsError's subclasses
-    take other constructor arguments than their message and do not unpickle)."""
-    from .errors import AbgsError
-
-    files, overrides, scenario, mode, engine, layout, out = job
-    try:
-        config = load_config(files, overrides)
-        return run_one(
-            config, scenario, mode, engine, out, write_series=engine == "inprocess", layout=layout
-        )
-    except Interrupted:
-        raise  # the command's to report, not this run's
-    except AbgsError as exc:
-        return {
-            "error": str(exc),
-            "exit_status": exc.exit_status,
-            "scenario": scenario,
-            "mode": mode,
-        }
-
-
-def _compare_results(jobs: list, workers: int):
-    """The jobs' metrics in order; on a stop signal or an error the workers are killed
-    (they die with us anyway: shutdown.worker_init)."""
-    if workers == 1:
-        yield from map(_compare_job, jobs)
-        return
-    import multiprocessing
-
-    pool = multiprocessing.get_context("fork").Pool(workers, initializer=shutdown.worker_init)
-    try:
-        yield from pool.imap(_compare_job, jobs)
-        pool.close()
-    finally:
-        pool.terminate()
-        pool.join()
-        # a worker killed mid-write leaves its temporary file (outputs.temporary_name)
-        for job in jobs:
-            for temp in Path(job[-1]).glob(TEMPORARY_GLOB):  # the job's out
-                temp.unlink(missing_ok=True)
-
-
-COMPARE_COLUMNS = (
-    ("scenario", "scenario", None),
-    ("mode", "mode", None),
-    ("stop m", "stopping_distance_m", 2),
-    ("stop s", "stopping_time_s", 2),
-    ("oracle m", "oracle_stopping_distance_m", 2),
-    ("efficiency", "braking_efficiency", 3),
-    ("path dev m", "path_deviation_m", 3),
-    ("heading deg", "heading_change_deg", 2),
-    ("max sideslip deg", "max_sideslip_deg", 2),
-    ("RTF", "real_time_factor", 1),
-)
-
-
-def markdown_table(rows: list[dict]) -> str:
-    head = "| " + " | ".join(c[0] for c in COMPARE_COLUMNS) + " |"
-    rule = "|" + "|".join("---" if c[2] is None else "---:" for c in COMPARE_COLUMNS) + "|"
-    lines = [head, rule]
-    for m in rows:
-        lines.append(
-            "| "
-            + " | ".join(
-                _fmt(m.get(key), digits) if digits is not None else str(m.get(key))
-                for _, key, digits in COMPARE_COLUMNS
-            )
-            + " |"
-        )
-    return "\n".join(lines)
-
-
 def cmd_compare(args) -> int:
-    config = _config(args)
-    layout = selected_layout(args)
-    # a name listed twice would be two runs writing one directory
-    scenarios = (
-        list(dict.fromkeys(args.scenarios))
-        if args.scenarios
-        else [n for n, s in config.scenarios.items() if s.brakes]
-    )
-    modes = list(dict.fromkeys(args.modes)) if args.modes else list(MODES)
-    for name in scenarios:
-        if name not in config.scenarios:
-            raise BadInput(
-                "--scenarios: "
-                + f"unknown scenario {name!r}; allowed: "
-                + ", ".join(sorted(config.scenarios))
-            )
-    for mode in modes:
-        if mode not in MODES:
-            raise BadInput(f"--modes: unknown mode {mode!r}; allowed: {', '.join(MODES)}")
-    out = Path(args.out) if args.out else Path("runs") / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
-    check_writable_dir(out)
-    files = [Path(f) for f in args.params_file] if args.params_file else None
-    overrides = _overrides(args.set)
-    jobs = [
-        (files, overrides, s, m, args.engine, layout, out / f"{s}-{m}")
-        for s in scenarios
-        for m in modes
-    ]
-    ensure_compiled(
-        lambda text: print(text, file=sys.stderr, flush=True)
-    )  # before the workers start
-    rows: list[dict] = []
-    workers = 1 if args.engine == "graph" else max(1, min(args.jobs, len(jobs)))
-    show = sys.stderr.isatty()
-    for i, metrics in enumerate(_compare_results(jobs, workers), 1):
-        if "error" in metrics:
-            from .errors import AbgsError
+    from .compare import cmd_compare as compare
 
-            failure = AbgsError(f"{metrics['scenario']}/{metrics['mode']}: {metrics['error']}")
-            failure.exit_status = metrics["exit_status"]
-            raise failure
-        rows.append(metrics)
-        if show:
-            sys.stderr.write(f"\r{i}/{len(jobs)} runs done")
-            sys.stderr.flush()
-    if show:
-        sys.stderr.write("\n")
-    table = markdown_table(rows)
-    charts = []
-    try:
-        from .io.report import compare_charts
-
-        charts = compare_charts(rows, out)
-    except ImportError:
-        pass
-    # last, as a run's metrics.json: the table says the comparison is complete
-    write_text_atomic(out / "compare.md", f"# abgs compare ({args.engine} engine)\n\n{table}\n")
-    write_text_atomic(out / "compare.json", json.dumps(rows, indent=2) + "\n")
-    print(table)
-    print(
-        f"\nwrote {out}/compare.md, compare.json" + (f" and {len(charts)} charts" if charts else "")
-    )
-    return 0
+    return compare(args)
 
 
 def cmd_scenarios(args) -> int:
@@ -416,6 +283,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--modes", type=name_list, help="comma-separated (default: none,abs,steer,integrated)"
     )
     p.add_argument("--engine", default="inprocess", choices=("inprocess", "graph"))
+    p.add_argument(
+        "--sensing",
+        type=name_list,
+        default=["realistic", "ideal"],
+        help="comma-separated sensing models, side by side (default: realistic,ideal); "
+        "each sets sensing.model",
+    )
     layout_arg(p)
     p.add_argument("--out")
     p.add_argument(

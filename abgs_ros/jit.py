@@ -29,7 +29,10 @@ KERNEL_SOURCES = (
     "control/pid.py",
     "control/estimator.py",
     "control/tuning.py",
+    "control/wheel_speed_filter.py",
     "control/slip_kernel.py",
+    "model/sensors.py",
+    "control/speed_estimator.py",
 )
 
 
@@ -94,8 +97,10 @@ _compiled = False  # ensure_compiled() has run in this process
 def compile_all() -> float:
     """Compile every kernel into numba's cache now; returns the seconds it took."""
     import time
+    from dataclasses import replace
 
     from .model.params import load_config
+    from .model.sensors import SensorSuite
     from .model.vehicle import Road, VehicleModel
     from .sim.engine import make_controllers
     from .sim.oracle import oracle_stop
@@ -104,6 +109,8 @@ def compile_all() -> float:
     config = load_config()
     scenario = config.scenario("straight_dry")
     VehicleModel(config, Road.for_scenario(config, scenario))
+    # the sensors' step runs (and compiles) with realistic sensing only
+    SensorSuite(replace(config, sensing=replace(config.sensing, model="realistic")))
     # both controllers, with the slip kernels
     make_controllers(config, "straight_dry", "integrated", 0.0)
     oracle_stop(config, scenario, time_step_s=0.1)

@@ -20,6 +20,14 @@
       feedforward_gain: 1.0         # holding torque mu(lambda_ref) F_z r_w fed forward
       rate_limit_tracking: true     # integral follows the rate-limited command
       activation_speed_mps: 0.1     # v_on (the slip estimate holds down to v_eps)
+      # the tone wheels' readings through an alpha-beta tracker (control/wheel_speed_filter.py;
+      # only with sensing.model realistic)
+      wheel_speed_filter_alpha: 0.5
+      wheel_speed_filter_beta: 0.15
+      # the delay of that speed, in tooth intervals (half of one: the reading is the mean
+      # over it; half on average: it is held until the next edge); the gain schedule
+      # lowers the gains with it (realistic sensing only)
+      sensor_delay_teeth: 1.0
       # AB-GS, mode integrated: friction-circle targets and split-mu regulation
       lateral_target_reduction: 1.0
       lateral_target_floor: 0.3
@@ -37,6 +45,8 @@
       estimator_memory_s: 0.2
       estimator_min_slip: 0.002
       estimator_reset_error: 0.15
+      estimator_reset_filter_s: 0.01  # realistic sensing: the test on a 10 ms mean of the error
+      estimator_min_speed_mps: 13.0   # realistic sensing: the fit is held below (2.8 ms per tooth)
       estimator_min_samples: 10.0
       estimator_update_period_s: 0.005
       estimator_load_filter_s: 0.02
@@ -71,3 +81,40 @@
       max_correction_rad: 0.25
       max_rate_radps: 2.0
       assumed_mu: 0.9
+    # reference-speed estimator (control/speed_estimator.py): the velocity from the
+    # wheel speeds and the IMU when no ground-speed sensor is fitted
+    speed_estimator:
+      brake_threshold_nm: 1.0       # any request above: braking, the wheels may slip
+      release_hold_s: 0.2           # after a release, the wheels spin back up first
+      # v_x: Kalman filter of (v_x, b_x) on the free-rolling wheels; while braking the
+      # calibrated accelerometer alone
+      speed_prior_mps: 0.001        # the first reading (the sensors start in a steady state)
+      speed_process_noise_mps: 0.01  # a_x noise 0.05 m/s^2 held 5 ms: 0.0035, and model error
+      # the wheels' distance (the integral of their speeds): jitter telescopes to microns;
+      # 1 mm covers the readings' hold and the CG transfer
+      wheel_distance_noise_m: 0.001
+      accel_bias_prior_mps2: 0.15   # about 1.5 times the sensors' bias std
+      accel_bias_drift_mps2: 0.001  # temperature drift: tiny over a stop
+      max_accel_bias_mps2: 0.5
+      gyro_bias_time_constant_s: 2.0  # brakes off: rear-wheel yaw rate calibrates the gyro
+      max_gyro_bias_rps: 0.05
+      wheel_filter_s: 0.005         # tone-wheel jitter
+      # braking: never far below the fastest wheel, over an ABS cycle (a wheel spinning back
+      # up overshoots the car's speed for some 20 ms with tyre relaxation)
+      wheel_rise_filter_s: 0.1
+      wheel_rise_gain_per_s: 20.0
+      wheel_rise_margin: 0.1
+      imu_delay_s: 0.0057           # 200 Hz hold (2.5 ms) + 50 Hz low-pass (3.2 ms)
+      # standstill: every wheel reads 0 (below 0.73 m/s, the tone wheels' floor) and the
+      # car does not decelerate (a locked wheel slides at mu g, 0.5 m/s^2 even on ice):
+      # the estimate decays to 0 with this time constant
+      standstill_accel_mps2: 0.3
+      standstill_time_s: 0.1
+      # v_y: Kalman filter of (v_y, b_y), the single-track steady state as measurement
+      # while the brakes are off; braking: the kinematic integral
+      lateral_process_noise_mps: 0.02
+      lateral_model_noise_mps: 0.1
+      lateral_braking_time_constant_s: 20.0
+      # C_r / F_zr: a Burckhardt curve's k_y mu(s) / s at about 2 deg (12 dry to 27 wet)
+      rear_cornering_stiffness_per_load: 14.0
+      min_speed_mps: 1.0

@@ -24,6 +24,15 @@
       cornering_stiffness_front_npr: 65000.0  # C_af per tyre (linear model)
       cornering_stiffness_rear_npr: 65000.0   # C_ar per tyre
       min_slip_speed_mps: 0.1        # v_eps
+      # load sensitivity of the combined-slip tyre (docs/model.md section 3.2)
+      load_sensitivity: true         # false: stiffness and friction proportional to F_z
+      nominal_load_n: 4000.0         # F_z0: passenger-car MF data sets' reference; static front wheel 4019 N
+      stiffness_peak_load_ratio: 1.7 # p_ky2: K_y peaks at 1.7 F_z0; published passenger-car sets 1.5-2.2
+      friction_load_slope: -0.15     # p_dy2: mu_y -15 % per F_z0 of extra load; published sets -0.1 to -0.28
+      # relaxation (section 3.3): about one to two wheel radii; 0 turns it off
+      relaxation_length_x_m: 0.3     # sigma_x: longitudinal, shorter (tread, stiff in the rolling direction)
+      relaxation_length_y_m: 0.5     # sigma_y: lateral (carcass lateral compliance)
+      relaxation_fade_speed_mps: 8.0 # v_low: low-speed damping: the lateral mode keeps zeta >= 0.45 to rest
     suspension:
       model: quasi_static            # quasi_static | half_car
       stiffness_front_npm: 60000.0   # K_sf per axle
@@ -33,7 +42,11 @@
       tyre_stiffness_front_npm: 400000.0  # K_tf per axle
       tyre_stiffness_rear_npm: 400000.0   # K_tr per axle
       load_transfer_filter_s: 0.02   # lag that breaks the a_x -> F_z -> a_x loop
-      front_roll_share: 0.5          # front axle's share of lateral load transfer
+      front_roll_share: 0.6          # chi_f: front anti-roll bar, as on most cars (0.55-0.65; section 5.1)
+      # lateral-force compliance steer of the front axle (section 3.4): bushings and the
+      # steering system's torsion under the aligning torque take road-wheel angle off
+      front_compliance_steer_radpn: 3.5e-6  # c_f = 0.2 deg per kN of front axle force
+      compliance_steer_lag_s: 0.02   # tau_c: the deflection follows the force (steering mode ~8 Hz)
     actuator:
       time_constant_s: 0.02          # tau_b
       rate_limit_nmps: 25000.0       # dT_max
@@ -45,3 +58,4 @@
       integrator: heun               # heun (2-stage, default) | rk4
       stop_speed_mps: 0.05
       max_duration_s: 300.0
+      turn_settling: hold_speed      # a turn settles at V_0 (hold_speed) or coasting (coast)

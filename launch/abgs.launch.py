@@ -28,7 +28,13 @@ from launch_ros.parameter_descriptions import ParameterValue
 
 from launch import LaunchDescription
 
-CONFIG_FILES = ("vehicle.yaml", "surfaces.yaml", "controllers.yaml", "scenarios.yaml")
+CONFIG_FILES = (
+    "vehicle.yaml",
+    "surfaces.yaml",
+    "controllers.yaml",
+    "scenarios.yaml",
+    "sensors.yaml",
+)
 LOCKSTEP = "plant,slip_controller,steering_controller"
 
 

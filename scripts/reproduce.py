@@ -35,20 +35,32 @@ import reproduce_figures as figs  # noqa: E402 - after the path above
 import reproduce_table as table  # noqa: E402
 import reproduce_text as text  # noqa: E402
 from reproduce_claim import claim  # noqa: E402
-from reproduce_runs import RUNS, Context, Numbers, run_all  # noqa: E402
+from reproduce_runs import (  # noqa: E402
+    PAPER_SENSING,
+    RUNS,
+    SENSING_MODELS,
+    Context,
+    Numbers,
+    paper_config,
+    run_all,
+)
 
 from abgs_ros.exit_status import BAD_INPUT  # noqa: E402
-from abgs_ros.model.params import ConfigError, load_config  # noqa: E402
+from abgs_ros.model.params import ConfigError  # noqa: E402
 
 
 def build(out: Path, jobs: int, keep: Path | None, say=print) -> Path:
     """Run, draw and write OUT/paper-reproduction.md; the path of the document."""
     t_start = time.perf_counter()
-    config = load_config()
+    config = paper_config()
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
-    say(f"reproduce: {len(RUNS)} in-process runs on {jobs} worker(s)")
-    ctx = Context(config, run_all(RUNS, jobs, keep, say), figdir, say)
+    say(
+        f"reproduce: {len(RUNS)} in-process runs x {len(SENSING_MODELS)} sensing models "
+        f"on {jobs} worker(s)"
+    )
+    runs = run_all(RUNS, jobs, keep, say)
+    ctx = Context(config, runs[PAPER_SENSING], figdir, say, realistic=runs["realistic"])
     n = draw(ctx)
     claim_rows, verdict = claim(ctx.results)
     md = [

@@ -59,44 +59,57 @@ RUNS: tuple[tuple[str, str], ...] = (
     *(("split_mu", m) for m in MODES),
 )
 
+#: the paper assumes perfect sensors: its rows use ideal sensing; every run is repeated
+#: with the default, realistic sensing for the last table
+PAPER_SENSING = "ideal"
+SENSING_MODELS = (PAPER_SENSING, "realistic")
+
+
+def paper_config() -> Config:
+    """The default configuration with the paper's ideal sensing."""
+    return load_config(overrides={"sensing.model": PAPER_SENSING})
+
+
 # a stop counts as "under control" when the body never slid sideways more than this
 CONTROL_SIDESLIP_DEG = 10.0
 
 
 # ---------------------------------------------------------------------- runs
 def _job(job):
-    scenario, mode = job
+    scenario, mode, sensing = job
     from abgs_ros.sim.engine import run_inprocess
     from abgs_ros.sim.metrics import compute_metrics
 
-    config = load_config()
+    config = load_config(overrides={"sensing.model": sensing})
     result = run_inprocess(config, scenario, mode)
     metrics = compute_metrics(
         config, scenario, mode, "inprocess", result.series, result.wall_time_s
     )
     metrics["fallbacks"] = result.fallbacks
     metrics["messages"] = {}
-    return scenario, mode, metrics, result.series.rows
+    return scenario, mode, sensing, metrics, result.series.rows
 
 
 def run_all(
     runs: Sequence[tuple[str, str]], jobs: int, keep: Path | None = None, say=print
 ) -> dict:
-    """{(scenario, mode): (metrics, TimeSeries)}; in ``jobs`` processes."""
+    """{sensing: {(scenario, mode): (metrics, TimeSeries)}} for every sensing model of
+    SENSING_MODELS; in ``jobs`` processes."""
     from abgs_ros.sim.timeseries import TimeSeries
 
-    out = {}
+    out: dict = {sensing: {} for sensing in SENSING_MODELS}
+    work = [(sc, mode, sensing) for sensing in SENSING_MODELS for sc, mode in runs]
     if jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            results = list(pool.map(_job, runs))
+            results = list(pool.map(_job, work))
     else:
-        results = [_job(r) for r in runs]
-    for scenario, mode, metrics, rows in results:
+        results = [_job(r) for r in work]
+    for scenario, mode, sensing, metrics, rows in results:
         series = TimeSeries()
         series.rows = rows
-        out[(scenario, mode)] = (metrics, series)
+        out[sensing][(scenario, mode)] = (metrics, series)
         if keep is not None:
-            d = keep / f"{scenario}-{mode}"
+            d = keep / f"{scenario}-{mode}-{sensing}"
             d.mkdir(parents=True, exist_ok=True)
             (d / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
             series.write_csv(d / "timeseries.csv")
@@ -109,10 +122,11 @@ class Context:
     """One build: the configuration, the runs, where the figures go and which were drawn."""
 
     config: Config
-    results: dict
+    results: dict  # the paper's sensing (ideal)
     figdir: Path
     say: Callable[[str], Any] = print
     figures: list[tuple[str, str, str]] = field(default_factory=list)  # file, heading, caption
+    realistic: dict = field(default_factory=dict)  # the same runs with realistic sensing
 
     def metrics(self, sc: str, mode: str) -> dict:
         return self.results[(sc, mode)][0]

@@ -14,7 +14,9 @@ from abgs_ros.sim.plant import PlantSession
 
 
 def stopping_distance(overrides, scenario="straight_dry", mode="abs"):
-    config = load_config(overrides=overrides)
+    # ideal sensing: these compare integrators; through tone-wheel edges and noise a closed
+    # loop turns a 1e-9 difference of state into another edge's timing, then another run
+    config = load_config(overrides={"sensing.model": "ideal", **overrides})
     result = run_inprocess(config, scenario, mode)
     return compute_metrics(config, scenario, mode, "inprocess", result.series, 1.0)[
         "stopping_distance_m"

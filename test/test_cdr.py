@@ -68,3 +68,43 @@ def test_pose_and_clock():
     )
     clock = deserialize_message(cdr.encode_clock(5 * cdr.NS + 7), Clock).clock
     assert (clock.sec, clock.nanosec) == (5, 7)
+
+
+def test_imu_both_ways():
+    """Our Imu bytes are rclpy's: what rclpy reads from them, and what we read from its."""
+    from sensor_msgs.msg import Imu
+
+    from abgs_ros.ros.transport import messages
+
+    stamp = 2 * cdr.NS + 5
+    msg = deserialize_message(messages.encode_imu(stamp, (1.5, -2.25), 0.125), Imu)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (
+        2,
+        5,
+        "base_link",
+    )
+    a, w = msg.linear_acceleration, msg.angular_velocity
+    assert (a.x, a.y, a.z, w.x, w.y, w.z) == (1.5, -2.25, 0.0, 0.0, 0.0, 0.125)
+    assert msg.orientation_covariance[0] == -1.0  # REP 145: no orientation estimate
+    other = Imu()
+    other.linear_acceleration.x, other.linear_acceleration.y = -0.5, 3.0
+    other.angular_velocity.z = 0.75
+    assert messages.imu_tuple(serialize_message(other)) == (-0.5, 3.0, 0.75)
+
+
+@pytest.mark.parametrize("velocity", [(24.5, -0.25), None])
+def test_ground_velocity_both_ways(velocity):
+    """A fitted ground-speed sensor's velocity, or none (covariance[0] = -1)."""
+    from geometry_msgs.msg import TwistWithCovarianceStamped
+
+    from abgs_ros.ros.transport import messages
+
+    data = messages.encode_ground_velocity(7, velocity)
+    msg = deserialize_message(data, TwistWithCovarianceStamped)
+    assert msg.header.stamp.nanosec == 7
+    if velocity is None:
+        assert msg.twist.covariance[0] == -1.0
+    else:
+        assert (msg.twist.twist.linear.x, msg.twist.twist.linear.y) == velocity
+        assert list(msg.twist.covariance) == [0.0] * 36
+    assert messages.ground_velocity(serialize_message(msg)) == velocity

@@ -163,8 +163,11 @@ def test_compare_prints_markdown_table(tmp_path, capsys):
         == 0
     )
     out = capsys.readouterr().out
-    assert "| split_mu | abs |" in out and "| split_mu | integrated |" in out
-    assert (tmp_path / "compare.md").read_text().count("| split_mu |") == 2
+    for mode in ("abs", "integrated"):
+        for sensing in ("realistic", "ideal"):  # both sensing models, side by side
+            assert f"| split_mu | {mode} | {sensing} |" in out
+            assert (tmp_path / f"split_mu-{mode}-{sensing}" / "metrics.json").is_file()
+    assert (tmp_path / "compare.md").read_text().count("| split_mu |") == 4
 
 
 def test_scenarios_lists_every_scenario(capsys):

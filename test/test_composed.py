@@ -145,3 +145,68 @@ def test_graph_refuses_a_set_it_cannot_drive(spawn, ros_domain, args, why):
     assert proc.wait(timeout=30) == 2
     lines = proc.err().strip().splitlines()
     assert len(lines) == 1 and why in lines[0], lines
+
+
+def _subscriptions(env: dict, namespace: str, nodes: tuple[str, ...], timeout_s: float = 60.0):
+    """{node: topics it subscribes to} as the ROS graph shows them from outside, once
+    every node shows its lockstep inputs (discovery takes up to a few seconds)."""
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        watcher = rclpy.create_node("abgs_truth_watcher", context=context)
+        deadline = time.monotonic() + timeout_s
+        seen: dict[str, set[str]] = {}
+        while time.monotonic() < deadline:
+            for name in nodes:
+                try:
+                    found = watcher.get_subscriber_names_and_types_by_node(name, namespace)
+                except Exception:  # not discovered yet
+                    continue
+                seen[name] = {topic for topic, _ in found}
+            if all(f"{namespace}/imu" in seen.get(name, ()) for name in nodes):
+                return seen
+            time.sleep(0.1)
+        raise AssertionError(f"the controllers' subscriptions did not show: {seen}")
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_no_controller_subscribes_to_the_ground_truth(spawn, ros_domain, tmp_path):
+    """The controllers read what the sensors measure, never the simulation's truth
+    (vehicle/twist, pose, accel, diagnostics/plant): their subscriptions, as an outside
+    process sees them in the ROS graph, hold none of the ground-truth topics."""
+    from abgs_ros.ros.transport import contract
+
+    out = tmp_path / "bag"
+    params = params_file(tmp_path, out, **{"scenarios.straight_dry.brake_request_nm": 0.0})
+    graph = spawn(
+        python_cmd(
+            "-m",
+            "abgs_ros.ros.nodes.graph_node",
+            "--ros-args",
+            "--params-file",
+            params,
+            "-r",
+            "__ns:=/truth_ns",
+            "-r",
+            "/clock:=/truth_ns/clock",
+        ),
+        env=ros_domain,
+    )
+    seen = _subscriptions(ros_domain, "/truth_ns", ("slip_controller", "steering_controller"))
+    truth = {f"/truth_ns/{t.name}" for t in contract.ALL_TOPICS if t.ground_truth}
+    assert truth == {
+        "/truth_ns/vehicle/twist",
+        "/truth_ns/vehicle/pose",
+        "/truth_ns/vehicle/accel",
+        "/truth_ns/diagnostics/plant",
+    }
+    for name, topics in seen.items():
+        assert not topics & truth, f"{name} subscribes to {sorted(topics & truth)}"
+    assert "/truth_ns/wheel_speeds" in seen["slip_controller"]
+    assert "/truth_ns/estimate/velocity" in seen["steering_controller"]
+    recorder = _subscriptions(ros_domain, "/truth_ns", ("recorder",))["recorder"]
+    assert truth <= recorder  # the truth is there, for the recorder
+    assert graph.wait(timeout=90) == 0, graph.err()

@@ -92,6 +92,20 @@ def test_graph_equals_inprocess_bit_for_bit(config, layout_runs, layout):
     assert np.array_equal(bag_rows, np.asarray(result.series.rows))
 
 
+@pytest.mark.parametrize("layout", ["composed", "processes"])
+def test_realistic_sensing_graph_equals_inprocess_bit_for_bit(tmp_path, layout):
+    """Tone wheels, a noisy IMU and the speed estimator, seed 2: the noise is the plant's,
+    drawn in one order whatever carries the messages, so both engines agree exactly."""
+    config = load_config(overrides={"sensing.model": "realistic", "sensing.seed": 2})
+    out = tmp_path / "bag"
+    graph = run_graph(config, "straight_wet", "abs", out, domain_id=domain(), layout=layout)
+    result, reference = inprocess(config, "straight_wet", "abs")
+    assert graph["sensing"] == "realistic" and graph["speed_estimate_rms_error_mps"] > 0.0
+    assert physics(graph) == physics(reference)
+    bag_rows = np.asarray(series_from_bag(out, config).rows)
+    assert np.array_equal(bag_rows, np.asarray(result.series.rows))
+
+
 @pytest.mark.parametrize("layout", LAYOUTS)
 def test_nothing_lost(config, layout_runs, layout):
     out, graph = layout_runs[layout]

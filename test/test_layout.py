@@ -3,6 +3,7 @@ index in range, every name packed, and the generated constants what numba compil
 
 import dis
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -166,9 +167,27 @@ def test_numba_compiles_the_generated_constants_in():
 
 def test_the_slip_step_takes_arrays_and_refuses_short_inputs(config):
     controller = SlipController(config, "integrated")
-    slip, torque = controller.step([80.0] * 4, (25.0, 0.0, 0.0), [500.0] * 4)
+    imu, ground = (0.0, 0.0, 0.0), (25.0, 0.0)
+    slip, torque = controller.step([80.0] * 4, imu, ground, [500.0] * 4, 0.0)
     assert len(slip) == len(torque) == 4
     with pytest.raises(ValueError):
-        controller.step([80.0] * 3, (25.0, 0.0, 0.0), [500.0] * 4)
+        controller.step([80.0] * 3, imu, ground, [500.0] * 4, 0.0)
     with pytest.raises(ValueError):
-        controller.step([80.0] * 4, (25.0, 0.0), [500.0] * 4)
+        controller.step([80.0] * 4, imu, ground, [500.0] * 3, 0.0)
+    with pytest.raises((ValueError, IndexError)):
+        controller.step([80.0] * 4, (0.0, 0.0), ground, [500.0] * 4, 0.0)
+
+
+def test_the_launch_file_loads_every_config_file():
+    """launch/abgs.launch.py keeps its own list (it must not import the package); it is
+    the loader's, or the launched nodes would miss a section's keys."""
+    import ast
+
+    from abgs_ros.model.params import CONFIG_FILES
+
+    source = (Path(__file__).resolve().parents[1] / "launch" / "abgs.launch.py").read_text()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", "") == "CONFIG_FILES":
+            assert ast.literal_eval(node.value) == CONFIG_FILES
+            return
+    raise AssertionError("no CONFIG_FILES in the launch file")

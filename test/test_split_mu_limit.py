@@ -47,7 +47,9 @@ def _state(model, speed, z):
         vwx = y[VX] * math.cos(d) + y[VY] * math.sin(d)
         vwy = y[VY] * math.cos(d) - y[VX] * math.sin(d)
         y[OMEGA + i] = (vwx - sx[i] * max(math.hypot(vwx, vwy), model.v_eps)) / model.rw
-    return y
+    # steady: the tyres' transient slips at these slips (relaxation has no steady effect),
+    # the wheels standing at delta (no compliance steer state)
+    return model.steady_slip_state(y, delta)
 
 
 def best_deceleration(model, config, speed, z0):

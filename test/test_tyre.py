@@ -1,7 +1,10 @@
 """Tyre model against docs/model.md sections 2-3: closed forms, limits, continuity.
 
 The combined-slip tests drive the plant's own force computation
-(``VehicleModel.derivative`` with ``out_forces``), the code that runs in a simulation."""
+(``VehicleModel.derivative`` with ``out_forces``), the code that runs in a simulation,
+with the transient slips set to their steady state (the tyre as a function of its slip;
+the relaxation itself is test/test_relaxation.py's).  Where the default tyre's load
+sensitivity changes the closed form (section 3.2), the test says so."""
 
 import math
 
@@ -56,8 +59,29 @@ def tyre_forces(config, surface, vx, vy, omegas, ax=0.0, ay=0.0):
     for i, omega in enumerate(omegas):
         y[OMEGA + i] = omega
     out = []
+    y = model.steady_slip_state(y, 0.0)
     model.derivative(y, [0.0] * 4, 0.0, out)
     return out[:4], model.normal_loads(y)
+
+
+def stiffness_factor(config, fz):
+    """f_K = K_y(F_z) / (K_y(F_z0) F_z / F_z0) from Pacejka's sine-arctangent form itself
+    (the plant evaluates its rational equivalent); 1 without load sensitivity."""
+    t = config.tyre
+    if not t.load_sensitivity:
+        return 1.0
+    fz0, p = t.nominal_load_n, t.stiffness_peak_load_ratio
+    return (math.sin(2 * math.atan(fz / (p * fz0))) / fz) / (math.sin(2 * math.atan(1 / p)) / fz0)
+
+
+def friction_factor(config, fz):
+    """f_D = 1 + p_dy2 (F_z - F_z0) / F_z0, the lateral peak's load factor (1 without)."""
+    t = config.tyre
+    return (
+        1.0 + t.friction_load_slope * (fz - t.nominal_load_n) / t.nominal_load_n
+        if (t.load_sensitivity)
+        else 1.0
+    )
 
 
 def test_pure_longitudinal_reduces_to_eq26(config):
@@ -76,9 +100,13 @@ def test_free_rolling_lateral_slope(config):
     k_y = config.tyre.lateral_force_factor
     vx, vy = v * math.cos(alpha), v * math.sin(alpha)
     forces, loads = tyre_forces(config, dry, vx, vy, [vx / r_w] * 4)
+    assert config.tyre.load_sensitivity  # the default tyre: degressive in load
     for (_, fy), fz in zip(forces, loads):
-        expected = k_y * dry.scale * (dry.c1 * dry.c2 - dry.c3) * fz  # per rad, ~C1*C2*F_z
+        # per rad, ~C1*C2*F_z, times the load-sensitivity factor of section 3.2
+        expected = k_y * dry.scale * (dry.c1 * dry.c2 - dry.c3) * fz * stiffness_factor(config, fz)
         assert -fy / alpha == pytest.approx(expected, rel=1e-3)
+    front, rear = forces[0][1] / loads[0], forces[2][1] / loads[2]
+    assert front > rear  # less stiffness per unit load on the heavier front tyre (|F_y| < 0)
 
 
 def test_force_never_exceeds_peak_friction(config):
@@ -97,7 +125,9 @@ def test_force_never_exceeds_peak_friction(config):
                 rng.uniform(-9, 9),
             )
             for (fx, fy), fz in zip(forces, loads):
-                assert math.hypot(fx, fy) <= mu_peak * fz * (1 + 1e-12) + 1e-9
+                # the lateral peak is k_y f_D mu_max F_z: above mu_max F_z on a light tyre
+                bound = max(1.0, config.tyre.lateral_force_factor * friction_factor(config, fz))
+                assert math.hypot(fx, fy) <= bound * mu_peak * fz * (1 + 1e-12) + 1e-9
 
 
 def test_continuous_and_zero_at_rest(config):
@@ -115,9 +145,31 @@ def test_continuous_and_zero_at_rest(config):
 
 
 def test_locked_wheel_force_opposes_sliding():
-    config = load_config(overrides={"tyre.lateral_force_factor": 1.0})
+    """Isotropic (k_y = 1, no load sensitivity): the force opposes the sliding velocity."""
+    config = load_config(
+        overrides={"tyre.lateral_force_factor": 1.0, "tyre.load_sensitivity": False}
+    )
     dry = surface(config, "asphalt_dry")
     forces, loads = tyre_forces(config, dry, 10.0, 4.0, [0.0] * 4)
     for (fx, fy), fz in zip(forces, loads):
         assert math.atan2(fy, fx) == pytest.approx(math.atan2(-4.0, -10.0))
         assert math.hypot(fx, fy) == pytest.approx(dry.mu(1.0, math.hypot(10.0, 4.0)) * fz)
+
+
+def test_locked_load_sensitive_wheel_keeps_the_stiffness_ratio():
+    """With load sensitivity the scaled lateral slip s_y f_K / f_D makes a sliding wheel's
+    force ratio F_y / F_x = k_y f_K s_y / s_x (as the Magic Formula's G_yk F_y0 keeps
+    K_y's share), and its size mu(s') F_z hypot(s_x, k_y f_D s_y') / s'."""
+    config = load_config(overrides={"tyre.lateral_force_factor": 1.0})
+    dry = surface(config, "asphalt_dry")
+    forces, loads = tyre_forces(config, dry, 10.0, 4.0, [0.0] * 4, ax=-6.0)
+    v_w = math.hypot(10.0, 4.0)
+    s_x, s_y = 10.0 / v_w, 4.0 / v_w
+    for (fx, fy), fz in zip(forces, loads):
+        f_k, f_d = stiffness_factor(config, fz), friction_factor(config, fz)
+        assert fy / fx == pytest.approx(f_k * s_y / s_x, rel=1e-9)
+        scaled = s_y * f_k / f_d
+        resultant = math.hypot(s_x, scaled)
+        size = dry.mu(min(resultant, 1.0), v_w) * fz * math.hypot(s_x, f_d * scaled) / resultant
+        assert math.hypot(fx, fy) == pytest.approx(size, rel=1e-9)
+    assert loads[0] != pytest.approx(loads[2], rel=0.1)  # front and rear loads differ

@@ -5,7 +5,7 @@ import pytest
 
 from abgs_ros.model.bicycle import lateral_matrices, steady_yaw_rate, understeer_gradient
 from abgs_ros.model.params import load_config
-from abgs_ros.model.vehicle import AX_F, OMEGA, VX, VY, R, Road, VehicleModel
+from abgs_ros.model.vehicle import AX_F, OMEGA, TH, VX, VY, ZD, R, Road, VehicleModel, Z
 from abgs_ros.sim.plant import PlantSession
 
 
@@ -54,8 +54,15 @@ def test_linearised_lateral_dynamics_match_eq14_eq16():
 
 
 def test_steady_state_yaw_gain():
-    # unequal stiffness so K_us != 0 is exercised
-    overrides = dict(LINEAR, **{"tyre.cornering_stiffness_rear_npr": 40000.0})
+    # unequal stiffness so K_us != 0 is exercised; a rigid car, as the formula's (the
+    # compliance steer's share is test/test_understeer.py's)
+    overrides = dict(
+        LINEAR,
+        **{
+            "tyre.cornering_stiffness_rear_npr": 40000.0,
+            "suspension.front_compliance_steer_radpn": 0.0,
+        },
+    )
     config, m = model(overrides)
     v = config.vehicle
     speed, delta = 20.0, 0.01
@@ -114,7 +121,9 @@ def test_energy_conserved_when_rolling_freely():
 
 
 def test_tyre_slip_only_dissipates():
-    config, m = model()
+    # the instantaneous tyre: with relaxation the carcass stores energy too (its lagged
+    # force can give some back), which the kinetic energy alone does not count
+    config, m = model({"tyre.relaxation_length_x_m": 0.0, "tyre.relaxation_length_y_m": 0.0})
     y = m.initial_state(25.0, lateral_mps=0.5, yaw_rate_rps=0.1)
     y[OMEGA] *= 0.9
     energy = [kinetic_energy(config, y)]
@@ -130,6 +139,6 @@ def test_half_car_settles_on_the_step():
     plant = PlantSession(config, "bump")
     while not plant.finished:
         plant.advance([0.0] * 4, 0.0)
-    z, zd, theta = plant.state[16], plant.state[17], plant.state[18]
+    z, zd, theta = plant.state[Z], plant.state[ZD], plant.state[TH]
     sc = config.scenario("bump")
     assert z == pytest.approx(sc.bump_height_m, abs=1e-3) and abs(theta) < 1e-3 and abs(zd) < 1e-2

@@ -95,6 +95,13 @@ class CurveFits:
         self.min_slip = p.estimator_min_slip
         self.reset_error = p.estimator_reset_error
         self.min_weight = p.estimator_min_samples
+        # tone wheels (realistic sensing): the reset test runs on the residual low-passed
+        # over estimator_reset_filter_s; the exact readings test each sample (decay 0)
+        self.reset_decay = (
+            math.exp(-config.sim.control_period_s / p.estimator_reset_filter_s)
+            if config.sensing.model == "realistic" and p.estimator_reset_filter_s > 0.0
+            else 0.0
+        )
         self.wheels = wheels
         self.s11, self.s12, self.s1y = (np.zeros((wheels, n)) for _ in range(3))
         self.s22, self.s2y, self.syy, self.weight = (np.zeros(wheels) for _ in range(4))
@@ -102,6 +109,7 @@ class CurveFits:
         self.fitted = np.zeros((wheels, 4)) if fitted is None else fitted
         self.has_fit = np.zeros(wheels, dtype=np.bool_)
         self.resets = np.zeros(wheels, dtype=np.int64)
+        self.residual = np.zeros(wheels)  # the filtered prediction error of the reset test
 
     @property
     def curves(self) -> list[Curve | None]:
@@ -114,7 +122,7 @@ class CurveFits:
     def arrays(self) -> tuple[np.ndarray, ...]:
         """The sums and fit state in the order the compiled kernels take them
         (:func:`_add_samples`, ``slip_kernel.learn``): s11, s12, s1y, s22, s2y, syy,
-        weight, grid, fitted, has_fit, resets."""
+        weight, grid, fitted, has_fit, resets, residual."""
         return (
             self.s11,
             self.s12,
@@ -127,6 +135,7 @@ class CurveFits:
             self.fitted,
             self.has_fit,
             self.resets,
+            self.residual,
         )
 
     def add(self, slips, lateral_slips, speeds, mus, usable) -> None:
@@ -148,12 +157,14 @@ class CurveFits:
             self.fitted,
             self.has_fit,
             self.resets,
+            self.residual,
             sample,
             self.c4,
             self.decay,
             self.min_slip,
             self.reset_error,
             self.min_weight,
+            self.reset_decay,
         )
 
     def solve(self) -> list[Curve | None]:
@@ -189,19 +200,26 @@ def _add_samples(
     fitted,
     has_fit,
     resets,
+    residual,
     sample,
     c4,
     decay,
     min_slip,
     reset_error,
     min_weight,
+    reset_decay,
 ):
     """S <- d S + x x^T per wheel, x = (1 - e^(-C2 s), -s) e^(-C4 s v) s_x / s on the C2 grid
-    (zero for a wheel without a usable sample).  A wheel whose fit predicts the sample
-    worse than ``reset_error`` starts again from nothing."""
+    (zero for a wheel without a usable sample; usable < 0 leaves the wheel's fit as it
+    is).  A wheel whose fit predicts the sample worse than ``reset_error`` starts again
+    from nothing; with ``reset_decay`` > 0 the test is on the prediction error low-passed
+    by it (residual_k = d r_(k-1) + (1 - d) e_k), so that a surface change (a lasting
+    error) restarts the fit and sensor noise does not."""
     for i in range(s11.shape[0]):
         slip, lateral, speed = sample[0, i], sample[1, i], sample[2, i]
         mu, usable = sample[3, i], sample[4, i]
+        if usable < 0.0:  # frozen: no sample, and the memory does not age either
+            continue
         use = usable > 0.0 and slip >= min_slip and math.isfinite(mu)
         sc = 0.0
         e = 0.0
@@ -214,7 +232,12 @@ def _add_samples(
                 predicted = curve_mu(
                     fitted[i, 0], fitted[i, 1], fitted[i, 2], fitted[i, 3], sc, speed
                 )
-                if abs(predicted * share - mu) > reset_error:
+                error = predicted * share - mu
+                if reset_decay > 0.0:
+                    residual[i] = reset_decay * residual[i] + (1.0 - reset_decay) * error
+                    error = residual[i]
+                if abs(error) > reset_error:
+                    residual[i] = 0.0
                     s11[i, :] = 0.0
                     s12[i, :] = 0.0
                     s1y[i, :] = 0.0

@@ -12,6 +12,7 @@ zero-order hold, as in a run.  :mod:`.ultimate` runs the tuning experiments on i
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -82,7 +83,13 @@ class RollerBench:
         self.config = config
         self.point = point
         road = Road(point.surface, point.surface, None, 0.0, 0.0, 0.0)
-        self.model = VehicleModel(config, road, "quasi_static")
+        # the tyre without relaxation: the bench measures the slip loop that the sampled
+        # model of tuning.py (LinearLoop) describes, whose force follows the slip at once;
+        # the relaxation lag is the plant's, not the loop the tuning rules are for
+        instant = dataclasses.replace(
+            config.tyre, relaxation_length_x_m=0.0, relaxation_length_y_m=0.0
+        )
+        self.model = VehicleModel(dataclasses.replace(config, tyre=instant), road, "quasi_static")
         self.period_s = config.sim.control_period_s
         self.radius = config.vehicle.wheel_radius_m
         self.t_max = config.actuator.max_torque_nm

@@ -1,8 +1,9 @@
 """Wheel-slip control: slip estimate, surface estimate, slip target and one PID per wheel
 (docs/model.md section 7).
 
-Slip estimate of wheel i from its spin and the wheel-centre speed that the vehicle
-speed and yaw rate give (the steer angle's cosine is dropped, < 0.1 %)::
+Slip estimate of wheel i from its measured spin and the wheel-centre speed that the
+estimated vehicle speed and the measured yaw rate give (:mod:`.speed_estimator`; the
+controller never reads the ground truth; the steer angle's cosine is dropped, < 0.1 %)::
 
     u_i = v_x - r y_i,     lambda_i = (u_i - omega_i r_w) / max(u_i, v_eps)
 
@@ -72,7 +73,9 @@ from ..model.tyre import Surface
 from . import slip_kernel as k
 from .estimator import Curve, CurveFits
 from .modes import Mode
+from .speed_estimator import SpeedEstimator
 from .tuning import LinearLoop
+from .wheel_speed_filter import WheelSpeedFilter
 
 _TARGET_MODES = {
     "fixed": k.TARGET_FIXED,
@@ -86,6 +89,23 @@ _SCHEDULES = {
     "speed": k.SCHEDULE_SPEED,
     "speed_surface": k.SCHEDULE_SPEED_SURFACE,
 }
+
+
+#: ABS hands back to conventional braking this many times above the tone wheels' speed
+#: floor: below it a wheel's reading is 0 (no edge within the timeout) or so sparse that
+#: its slip is a guess, and releasing on a guess lets the car crawl instead of stopping
+SPEED_FLOOR_MARGIN = 2.0
+
+
+def activation_speed(config: Config) -> float:
+    """v_on: ``slip.activation_speed_mps``, and with tone wheels (realistic sensing) no
+    less than SPEED_FLOOR_MARGIN times their speed floor r_w theta_t / timeout."""
+    v_on = config.slip.activation_speed_mps
+    s = config.sensing
+    if s.model != "realistic":
+        return v_on
+    floor = config.vehicle.wheel_radius_m * 2.0 * math.pi / s.tone_wheel_teeth
+    return max(v_on, SPEED_FLOOR_MARGIN * floor / s.tone_wheel_timeout_s)
 
 
 def controller_parameters(config: Config, mode: Mode, fits: CurveFits) -> dict:
@@ -122,7 +142,7 @@ def controller_parameters(config: Config, mode: Mode, fits: CurveFits) -> dict:
         "MAX_SCALE": p.gain_schedule_max_scale,
         "FF_GAIN": p.feedforward_gain,
         "RATE_TRACKING": float(p.rate_limit_tracking),
-        "V_ON": p.activation_speed_mps,
+        "V_ON": activation_speed(config),
         "LATERAL_REDUCTION": p.lateral_target_reduction,
         "LATERAL_FLOOR": p.lateral_target_floor,
         "SPLIT_RATIO": p.split_mu_ratio,
@@ -157,6 +177,14 @@ def controller_parameters(config: Config, mode: Mode, fits: CurveFits) -> dict:
         "FIT_RESET_ERROR": fits.reset_error,
         "FIT_MIN_WEIGHT": fits.min_weight,
         "FIT_LOG_STEP": fits.log_step,
+        # tone wheels' delay (realistic sensing only: the exact readings have none)
+        "DELAY_TEETH": p.sensor_delay_teeth if config.sensing.model == "realistic" else 0.0,
+        "TOOTH": 2.0 * math.pi / config.sensing.tone_wheel_teeth,
+        "SMOOTH_ACCEL": float(config.sensing.model == "realistic"),
+        "CONFIRM_PEAK": float(config.sensing.model == "realistic"),
+        "IMU_ACCEL": float(config.sensing.model == "realistic"),
+        "FIT_MIN_SPEED": p.estimator_min_speed_mps if config.sensing.model == "realistic" else 0.0,
+        "FIT_RESET_DECAY": fits.reset_decay,
         "WHEEL_X": [xi for xi, _ in positions],
         "WHEEL_Y": [yi for _, yi in positions],
     }
@@ -198,6 +226,11 @@ class SlipController:
         self._omega, self._twist, self._request = np.zeros(4), np.zeros(k.TWIST.size), np.zeros(4)
         self._slip = np.zeros(4)
         self._command = np.zeros(4)
+        self.speed_estimator = SpeedEstimator(config)
+        self.wheel_speed_filter = WheelSpeedFilter(config)
+        #: (v_x, v_y, r) the last step estimated (m/s, m/s, rad/s), published for the
+        #: steering controller and the recorder
+        self.estimate: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -217,7 +250,8 @@ class SlipController:
             self.curves.copy(),
             arrays[9],  # has_fit
             np.full(4, 100.0),
-            np.array([25.0, 0.0, 0.0]),
+            np.zeros(4),
+            np.array([25.0, 0.0, 0.0, 0.0, 0.0]),
             np.full(4, 100.0),
             np.zeros(4),
             np.zeros(4),
@@ -249,15 +283,29 @@ class SlipController:
     def step(
         self,
         wheel_speeds: Sequence[float],
-        twist: Sequence[float],
+        imu: Sequence[float],
+        ground_velocity: Sequence[float] | None,
         brake_request_nm: Sequence[float],
+        steering_angle_rad: float,
     ) -> tuple[list[float], list[float]]:
-        """One control period: returns (wheel_slip, brake_torque_nm) for FL, FR, RL, RR."""
+        """One control period: returns (wheel_slip, brake_torque_nm) for FL, FR, RL, RR.
+
+        ``imu`` is (a_x, a_y, r) as measured; the vehicle's velocity is the speed
+        estimator's (:attr:`estimate`), from these measurements only."""
         self.learn()
+        self.estimate = vx, vy, yaw_rate = self.speed_estimator.step(
+            wheel_speeds,
+            (imu[0], imu[1]),
+            imu[2],
+            steering_angle_rad,
+            None if ground_velocity is None else (ground_velocity[0], ground_velocity[1]),
+            brake_request_nm,
+        )
         omega, measured, request = self._omega, self._twist, self._request
         # element by element: a slice assignment from a list costs twice as much here
-        omega[0], omega[1], omega[2], omega[3] = wheel_speeds
-        measured[k.TWIST_VX], measured[k.TWIST_VY], measured[k.TWIST_YAW_RATE] = twist
+        omega[0], omega[1], omega[2], omega[3] = self.wheel_speed_filter.step(wheel_speeds)
+        measured[k.TWIST_VX], measured[k.TWIST_VY], measured[k.TWIST_YAW_RATE] = vx, vy, yaw_rate
+        measured[k.TWIST_AX], measured[k.TWIST_AY] = imu[0], imu[1]
         request[0], request[1], request[2], request[3] = brake_request_nm
         k.step(
             self.config_vector,
@@ -266,6 +314,7 @@ class SlipController:
             self.curves,
             self.fits.has_fit,
             omega,
+            self.wheel_speed_filter.acceleration,
             measured,
             request,
             self._slip,

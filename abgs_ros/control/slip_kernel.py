@@ -1,16 +1,14 @@
 """The slip controller's per-period work, compiled: what :class:`.slip.SlipController` runs.
 
-The algorithm is the one :mod:`.slip`'s docstring describes; this module holds it as
-functions over flat float64 arrays so that numba compiles it (:mod:`abgs_ros.jit`): four
-wheels of slip estimate, load and lateral-demand estimate, peak search, feed-forward,
-scheduled PID and actuator model leave interpreted Python no room in a 1 kHz lockstep.
+The algorithm is :mod:`.slip`'s docstring's, as functions over flat float64 arrays for
+numba (:mod:`abgs_ros.jit`): interpreted Python has no room for it in a 1 kHz lockstep.
 
 Layouts, each declared once below by assigning its index constants in order from a
 :class:`abgs_ros.model.layout.Slots`, which hands out the indices and gives the
 :class:`~abgs_ros.model.layout.Layout` (size, packing by name): the configuration vector
 ``c`` (:data:`CONFIG`, ``C_*``, packed by name by the controller class), the per-wheel
 state ``w`` (:data:`WHEEL_STATE`, rows ``W_*``, one column per wheel FL, FR, RL, RR),
-the scalar state ``g`` (:data:`SCALAR_STATE`, ``G_*``) and the measured twist
+the scalar state ``g`` (:data:`SCALAR_STATE`, ``G_*``) and the measured motion
 (:data:`TWIST`, ``TWIST_*``); the surface fits are those of :class:`.estimator.CurveFits`.
 """
 
@@ -24,10 +22,11 @@ from ..jit import njit
 from ..model.actuator import actuator_step
 from ..model.kernel import wheel_loads
 from ..model.layout import Slots
-from ..model.tyre import curve_mu, curve_peak
+from ..model.tyre import combined_fx, curve_peak
 from .estimator import _add_samples, _solve_fits
 from .pid import pid_update
 from .tuning import loop_ultimate
+from .wheel_speed_filter import delayed_ultimate
 
 # target modes and gain schedules, as numbers
 TARGET_FIXED, TARGET_SURFACE_PEAK, TARGET_ESTIMATED_PEAK = 0.0, 1.0, 2.0
@@ -60,6 +59,11 @@ C_ROLL_SHARE, C_CG_HEIGHT, C_TRACK = _slots.take(3)  # load transfer
 C_REF_POLE = _slots.one()  # the bench's wheel pole a_ref
 C_FIT_C4, C_FIT_DECAY, C_FIT_MIN_SLIP = _slots.take(3)  # surface fit (estimator.CurveFits)
 C_FIT_RESET_ERROR, C_FIT_MIN_WEIGHT, C_FIT_LOG_STEP = _slots.take(3)
+# realistic sensing (0 with exact readings): tone wheels' delay in tooth intervals, theta_t
+# (rad); the fit's omega' from the tracker, its reset filter, confirmed peaks, held below
+# C_FIT_MIN_SPEED; a_x, a_y from the IMU
+C_DELAY_TEETH, C_TOOTH, C_SMOOTH_ACCEL, C_FIT_RESET_DECAY = _slots.take(4)
+C_CONFIRM_PEAK, C_FIT_MIN_SPEED, C_IMU_ACCEL = _slots.take(3)
 C_WHEEL_X = _slots.block(WHEELS)  # wheel positions x_i, m
 C_WHEEL_Y = _slots.block(WHEELS)  # y_i, m
 CONFIG = _slots.layout("C_")
@@ -78,6 +82,8 @@ W_SLIP = _slots.one()  # lambda of this period
 # the last period's response, for learn(), and the one before it
 W_SAMPLE_OMEGA, W_SAMPLE_SLIP, W_SAMPLE_SPEED = _slots.take(3)
 W_SAMPLE_LOAD, W_SAMPLE_TORQUE, W_SAMPLE_LATERAL = _slots.take(3)
+# tone wheels: the tracker's omega'; the largest slip braking, fit confirmed, its peak
+W_SAMPLE_ACCEL, W_SEEN_SLIP, W_CONFIRMED, W_FIT_PEAK = _slots.take(4)
 W_PREVIOUS_OMEGA, W_PREVIOUS_SLIP, W_PREVIOUS_SPEED, W_PREVIOUS_LOAD = _slots.take(4)
 WHEEL_STATE = _slots.layout("W_")
 
@@ -94,19 +100,11 @@ SCALAR_STATE = _slots.layout("G_")
 # the measured twist, an input of step()
 _slots = Slots(globals())
 TWIST_VX, TWIST_VY, TWIST_YAW_RATE = _slots.take(3)  # v_x, v_y (m/s), r (rad/s), base_link
+TWIST_AX, TWIST_AY = _slots.take(2)  # the IMU's a_x, a_y (m/s^2), used when C_IMU_ACCEL
 TWIST = _slots.layout("TWIST_")
 
 C_SIZE, W_ROWS, G_SIZE = CONFIG.size, WHEEL_STATE.size, SCALAR_STATE.size
 NOT_SPLIT = -1.0  # G_SPLIT_TIME_*: split-mu not (yet) detected on that axle
-
-
-@njit(cache=True)
-def _fx(c1, c2, c3, c4, sx, sy, speed):
-    """Longitudinal force coefficient F_x / F_z at slip (sx, sy) on a curve (combined slip)."""
-    s = math.hypot(sx, sy)
-    if s <= 1e-9:
-        return 0.0
-    return curve_mu(c1, c2, c3, c4, s if s < 1.0 else 1.0, speed) * sx / s
 
 
 @njit(cache=True)
@@ -121,8 +119,27 @@ def _curve_row(c, g, has_fit, i):
 
 
 @njit(cache=True)
-def scheduled_gains(c, speed, pole, out, i):
-    """Scheduled (K_p, K_i, K_d) of wheel i into ``out`` (rows W_KP, W_KI, W_KD)."""
+def _confirmed_row(c, w, curves, row, i, speed, refresh):
+    """``row``, or -1 until wheel i's slip has reached its fit's peak lambda* (latched until
+    the fit restarts; ``C_CONFIRM_PEAK``): noisy samples from below the peak (the brake
+    ramp) put it anywhere, and a wheel regulated there never shows it wrong.  Until then
+    the fixed target (past the peak of every surface but ice) takes the wheel over it."""
+    if c[C_CONFIRM_PEAK] == 0.0 or row < 0 or row > 3 or w[W_CONFIRMED, row] > 0.0:
+        return row
+    if refresh or w[W_FIT_PEAK, row] == 0.0:
+        f = curves[row]
+        w[W_FIT_PEAK, row] = curve_peak(f[0], f[1], f[2], f[3], speed, 0.1)[0]
+    if w[W_SEEN_SLIP, i] >= w[W_FIT_PEAK, row]:
+        w[W_CONFIRMED, row] = 1.0
+        return row
+    return -1
+
+
+@njit(cache=True)
+def scheduled_gains(c, speed, pole, out, i, spin=0.0):
+    """Scheduled (K_p, K_i, K_d) of wheel i into ``out`` (rows W_KP, W_KI, W_KD).  With
+    tone wheels (``C_DELAY_TEETH`` > 0) the ultimate point is that of the loop behind the
+    reading's delay d = C_DELAY_TEETH theta_t / omega (``spin`` omega, rad/s)."""
     kp, ki, kd = c[C_KP], c[C_KI], c[C_KD]
     if c[C_HAS_REFERENCE] == 0.0 or c[C_SCHEDULE] == SCHEDULE_NONE:
         out[W_KP, i], out[W_KI, i], out[W_KD, i] = kp, ki, kd
@@ -134,7 +151,13 @@ def scheduled_gains(c, speed, pole, out, i):
         return
     b = c[C_RW] / (c[C_IW] * v)
     # past the peak (a < 0) the peak's gains hold: the schedule follows the stable side
-    k_cr, p_cr = loop_ultimate(b, max(pole, 0.0), c[C_TAU], c[C_H])
+    if c[C_DELAY_TEETH] > 0.0:
+        # reading: mean over a tooth interval theta_t / omega (half of it), held until the
+        # next edge (half on average): K_cr and the bandwidth fall as the wheel slows
+        delay = c[C_DELAY_TEETH] * c[C_TOOTH] / max(spin, 0.5 * v / c[C_RW])
+        k_cr, p_cr = delayed_ultimate(b, max(pole, 0.0), c[C_TAU], c[C_H], delay)
+    else:
+        k_cr, p_cr = loop_ultimate(b, max(pole, 0.0), c[C_TAU], c[C_H])
     if not math.isfinite(k_cr):  # no ultimate gain: hold the bench's gains
         out[W_KP, i], out[W_KI, i], out[W_KD, i] = kp, ki, kd
         return
@@ -182,10 +205,13 @@ def _lateral_demand(c, w, g, vx, vy, yaw_rate, loads):
 
 
 @njit(cache=True)
-def _update_loads(c, g, vx, vy, yaw_rate, loads):
+def _update_loads(c, g, twist, loads):
     """F_z of each wheel from the static loads and the measured, lagged a_x and a_y."""
+    vx, vy, yaw_rate = twist[TWIST_VX], twist[TWIST_VY], twist[TWIST_YAW_RATE]
     h = c[C_H]
-    if g[G_HAS_PREVIOUS_TWIST] == 0.0:
+    if c[C_IMU_ACCEL] > 0.0:  # an accelerometer's reading, not a differentiated estimate
+        ax, ay = twist[TWIST_AX], twist[TWIST_AY]
+    elif g[G_HAS_PREVIOUS_TWIST] == 0.0:
         ax, ay = 0.0, vx * yaw_rate
         g[G_AY] = ay
     else:
@@ -252,9 +278,10 @@ def _shape_split_mu(c, w, g, commands, speed):
 
 
 @njit(cache=True)
-def step(c, w, g, curves, has_fit, omega, twist, requests, slip_out, command_out):
+def step(c, w, g, curves, has_fit, omega, accel, twist, requests, slip_out, command_out):
     """One control period: wheel slip and brake torque command of FL, FR, RL, RR into
-    ``slip_out`` and ``command_out``, from the wheel speeds ``omega`` (rad/s), the
+    ``slip_out`` and ``command_out``, from the wheel speeds ``omega`` (rad/s; ``accel``
+    their rate of change, rad/s^2, used by the fit when ``C_SMOOTH_ACCEL``), the
     ``twist`` (:data:`TWIST`) and the driver's ``requests`` (N m).  ``curves`` holds the
     four wheels' fits (rows 0-3, valid where ``has_fit``) and the given surface (row 4)."""
     vx, vy, yaw_rate = twist[TWIST_VX], twist[TWIST_VY], twist[TWIST_YAW_RATE]
@@ -271,9 +298,18 @@ def step(c, w, g, curves, has_fit, omega, twist, requests, slip_out, command_out
             w[W_TARGET, i] = c[C_TARGET_SLIP]
         return
     loads = np.empty(4)
-    _update_loads(c, g, vx, vy, yaw_rate, loads)
+    _update_loads(c, g, twist, loads)
     for i in range(4):
         w[W_SLIP, i] = slip_out[i]
+        if not has_fit[i]:
+            if w[W_CONFIRMED, i] > 0.0:  # the fit restarted: its peak must be reached anew
+                w[W_SEEN_SLIP, i] = 0.0
+            w[W_CONFIRMED, i] = 0.0
+            w[W_FIT_PEAK, i] = 0.0
+        if requests[i] <= 0.0:
+            w[W_SEEN_SLIP, i] = 0.0
+        elif slip_out[i] > w[W_SEEN_SLIP, i]:
+            w[W_SEEN_SLIP, i] = slip_out[i]
     _lateral_demand(c, w, g, vx, vy, yaw_rate, loads)
     for i in range(4):  # this period's response, for learn()
         w[W_SAMPLE_OMEGA, i] = omega[i]
@@ -282,6 +318,7 @@ def step(c, w, g, curves, has_fit, omega, twist, requests, slip_out, command_out
         w[W_SAMPLE_LOAD, i] = loads[i]
         w[W_SAMPLE_TORQUE, i] = w[W_MEAN_TORQUE, i]
         w[W_SAMPLE_LATERAL, i] = w[W_LATERAL_SLIP, i]
+        w[W_SAMPLE_ACCEL, i] = accel[i]
     g[G_HAS_SAMPLE] = 1.0
     g[G_SAMPLE_SOLVE] = 1.0 if int(g[G_STEP_INDEX]) % int(c[C_SOLVE_EVERY]) == 0 else 0.0
     g[G_STEP_INDEX] += 1.0
@@ -290,8 +327,8 @@ def step(c, w, g, curves, has_fit, omega, twist, requests, slip_out, command_out
     refresh = g[G_HAS_GAINS] == 0.0 or g[G_SOLVED] > 0.0
     g[G_SOLVED] = 0.0
     for i in range(4):
-        row = _curve_row(c, g, has_fit, i)
         v = speeds[i] if speeds[i] > 0.0 else 0.0
+        row = _confirmed_row(c, w, curves, _curve_row(c, g, has_fit, i), i, v, refresh)
         target = _target(c, w, curves, row, i, v, refresh)
         w[W_TARGET, i] = target
         pole = c[C_REF_POLE]
@@ -303,17 +340,19 @@ def step(c, w, g, curves, has_fit, omega, twist, requests, slip_out, command_out
             sy = w[W_LATERAL_SLIP, i]
             w[W_HAS_FEEDFORWARD, i] = 1.0
             w[W_FEEDFORWARD, i] = c[C_FF_GAIN] * (
-                _fx(c1, c2, c3, c4, target, sy, v) * loads[i] * rw + spin_down * (1.0 - target)
+                combined_fx(c1, c2, c3, c4, target, sy, v) * loads[i] * rw
+                + spin_down * (1.0 - target)
             )
             if refresh:
                 d = 1e-5
                 lo = target - d if target > d else 0.0
                 slope = (
-                    _fx(c1, c2, c3, c4, target + d, sy, v) - _fx(c1, c2, c3, c4, lo, sy, v)
+                    combined_fx(c1, c2, c3, c4, target + d, sy, v)
+                    - combined_fx(c1, c2, c3, c4, lo, sy, v)
                 ) / (target + d - lo)
                 pole = rw * rw * loads[i] * slope / (iw * max(v, c[C_V_MIN]))
         if refresh:
-            scheduled_gains(c, speeds[i], pole, w, i)
+            scheduled_gains(c, speeds[i], pole, w, i, omega[i])
     g[G_HAS_GAINS] = 1.0
     wanted = np.empty(4)
     t_max = c[C_T_MAX]
@@ -384,7 +423,7 @@ def step(c, w, g, curves, has_fit, omega, twist, requests, slip_out, command_out
 
 
 @njit(cache=True)
-def learn(c, w, g, s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, resets):
+def learn(c, w, g, s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, resets, residual):
     """Feed the last period's response (stored by :func:`step`) to the surface fits, and
     refit when it is due: the measured force coefficient F_x / F_z of each wheel from its
     spin balance, at the period's mean slip and wheel speed."""
@@ -396,13 +435,21 @@ def learn(c, w, g, s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, 
         sample = np.empty((5, 4))
         for i in range(4):
             torque = w[W_SAMPLE_TORQUE, i]
-            force = (torque + iw * (w[W_SAMPLE_OMEGA, i] - w[W_PREVIOUS_OMEGA, i]) / h) / rw
+            if c[C_SMOOTH_ACCEL] > 0.0:
+                # tone wheels: two jittered readings' difference over one period is mostly
+                # noise (tens of per cent of F_x); the tracker's omega' averages it
+                force = (torque + iw * w[W_SAMPLE_ACCEL, i]) / rw
+            else:
+                force = (torque + iw * (w[W_SAMPLE_OMEGA, i] - w[W_PREVIOUS_OMEGA, i]) / h) / rw
             w[W_FORCE, i] = force
             sample[0, i] = 0.5 * (w[W_SAMPLE_SLIP, i] + w[W_PREVIOUS_SLIP, i])
             sample[1, i] = w[W_SAMPLE_LATERAL, i]
             sample[2, i] = 0.5 * (w[W_SAMPLE_SPEED, i] + w[W_PREVIOUS_SPEED, i])
             sample[3, i] = force / (0.5 * (w[W_SAMPLE_LOAD, i] + w[W_PREVIOUS_LOAD, i]))
             sample[4, i] = 1.0 if (torque > 0.0 and w[W_SAMPLE_SPEED, i] > c[C_V_ON]) else 0.0
+            if c[C_FIT_MIN_SPEED] > 0.0 and w[W_SAMPLE_SPEED, i] < c[C_FIT_MIN_SPEED]:
+                # tooth intervals of several periods: omega' lags; the fit holds (C4 on)
+                sample[4, i] = -1.0
         _add_samples(
             s11,
             s12,
@@ -415,12 +462,14 @@ def learn(c, w, g, s11, s12, s1y, s22, s2y, syy, weight, grid, fitted, has_fit, 
             fitted,
             has_fit,
             resets,
+            residual,
             sample,
             c[C_FIT_C4],
             c[C_FIT_DECAY],
             c[C_FIT_MIN_SLIP],
             c[C_FIT_RESET_ERROR],
             c[C_FIT_MIN_WEIGHT],
+            c[C_FIT_RESET_DECAY],
         )
     for i in range(4):
         w[W_PREVIOUS_OMEGA, i] = w[W_SAMPLE_OMEGA, i]

@@ -1,5 +1,9 @@
 """Steering correction (docs/model.md section 7.9): yaw-rate PID, course hold, split-mu feed-forward
 
+Inputs are measured or estimated, never the ground truth: the IMU's yaw rate, the
+steering-wheel angle sensor's reading and the velocity of a ground-speed sensor (ideal
+sensing) or of the slip controller's speed estimator.
+
 Reference yaw rate, the driver's intent, bounded by what friction allows::
 
     r_ref = v delta_driver / (L + K_us v^2),    |r_ref| <= mu g / v
@@ -82,13 +86,24 @@ class SteeringController:
 
     def step(
         self,
-        twist: Sequence[float],
+        imu: Sequence[float],
+        ground_velocity: Sequence[float] | None,
+        estimate: Sequence[float],
         driver_angle_rad: float,
         wheel_slip: Sequence[float],
         brake_torque_nm: Sequence[float],
     ) -> float:
-        """One control period: the added road-wheel angle (rad)."""
-        vx, vy, yaw_rate = twist
+        """One control period: the added road-wheel angle (rad).
+
+        With a ground-speed sensor (ideal sensing) the velocity is its reading and the
+        yaw rate the IMU's (a_x, a_y, r); else both are the slip controller's estimate of
+        the step before (the yaw rate with the gyro's bias calibrated out)."""
+        if ground_velocity is not None:
+            vx, vy, yaw_rate = ground_velocity[0], ground_velocity[1], imu[2]
+        else:
+            # the estimator's yaw rate: the gyro's less the bias it calibrated (a raw
+            # gyro's bias integrates into a heading error the course hold would steer out)
+            vx, vy, yaw_rate = estimate[0], estimate[1], estimate[2]
         self.yaw_rate_reference = self.reference_yaw_rate(vx, driver_angle_rad)
         if not self.mode.steer or vx < self.params.min_speed_mps:
             self.correction_rad = 0.0

@@ -59,7 +59,7 @@ class TopicTrack:
         self.stopped: str | None = None  # why the rest of this topic is not read
         self.period_ns = period_ns
         kind = type_name.rsplit("/", 1)[-1]
-        self.stamped = kind.endswith("Stamped") or kind == "Clock"
+        self.stamped = kind.endswith("Stamped") or kind in ("Clock", "Imu")
         self._layout = {
             "Clock": self._layout_clock,
             "Float64MultiArray": self._layout_array,

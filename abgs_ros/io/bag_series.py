@@ -56,13 +56,29 @@ _CLOCK = "rosgraph_msgs/msg/Clock"
 _ARRAY = "std_msgs/msg/Float64MultiArray"
 _FLOAT = "std_msgs/msg/Float64"
 _STAMPED = "geometry_msgs/msg/{}Stamped"
-_DIAG_COLS = [_COL["yaw_rad"]] + list(range(_COL["fz_n_fl"], _COL["susp_zurd_mps"] + 1))
+_DIAG_COLS = (
+    [_COL["yaw_rad"]]
+    + list(range(_COL["fz_n_fl"], _COL["susp_zurd_mps"] + 1))
+    + _wheel_cols("omega_rps")
+    + [_COL["steer_driver_rad"]]
+)
+_IMU = "sensor_msgs/msg/Imu"
+_TWIST_COVARIANCE = "geometry_msgs/msg/TwistWithCovarianceStamped"
+#: the ground-speed sensor's covariance[0] (-1: none fitted) + 1 is the series' 0/1 flag
+GROUND_SENSOR = _COL["ground_sensor"]
 
 #: per-step topic (bag name without the leading "/", except /clock) ->
 #: (type, values in the message, which of them are kept, their columns)
 PLANT_TOPICS = {
     "/clock": (_CLOCK, 0, (), []),
-    "wheel_speeds": (_ARRAY, 4, (0, 1, 2, 3), _wheel_cols("omega_rps")),
+    "wheel_speeds": (_ARRAY, 4, (0, 1, 2, 3), _wheel_cols("omega_meas_rps")),
+    "imu": (_IMU, 37, (25, 26, 15), _cols("imu_ax_mps2", "imu_ay_mps2", "imu_yaw_rate_rps")),
+    "sensors/ground_velocity": (
+        _TWIST_COVARIANCE,
+        42,
+        (0, 1, 6),
+        _cols("ground_vx_mps", "ground_vy_mps", "ground_sensor"),
+    ),
     "vehicle/twist": (
         _STAMPED.format("Twist"),
         6,
@@ -77,13 +93,19 @@ PLANT_TOPICS = {
         _cols("ax_mps2", "ay_mps2", "yaw_accel_rps2"),
     ),
     "driver/brake_request": (_ARRAY, 4, (0, 1, 2, 3), _wheel_cols("request_nm")),
-    "driver/steering_angle": (_FLOAT, 1, (0,), _cols("steer_driver_rad")),
-    "diagnostics/plant": (_ARRAY, 21, tuple(range(21)), _DIAG_COLS),
+    "driver/steering_angle": (_FLOAT, 1, (0,), _cols("steer_meas_rad")),
+    "diagnostics/plant": (_ARRAY, 26, tuple(range(26)), _DIAG_COLS),
 }
 CONTROLLER_TOPICS = {
     "wheel_slip": (_ARRAY, 4, (0, 1, 2, 3), _wheel_cols("slip")),
     "brake_torque": (_ARRAY, 4, (0, 1, 2, 3), _wheel_cols("torque_cmd_nm")),
     "diagnostics/slip_target": (_ARRAY, 4, (0, 1, 2, 3), _wheel_cols("slip_target")),
+    "estimate/velocity": (
+        _ARRAY,
+        3,
+        (0, 1, 2),
+        _cols("vx_est_mps", "vy_est_mps", "yaw_rate_est_rps"),
+    ),
     "steering_correction": (_FLOAT, 1, (0,), _cols("steer_correction_rad")),
 }
 #: who publishes each controller topic (their fallback event names the controller)
@@ -91,6 +113,7 @@ PUBLISHER = {
     "wheel_slip": "slip_controller",
     "brake_torque": "slip_controller",
     "diagnostics/slip_target": "slip_controller",
+    "estimate/velocity": "slip_controller",
     "steering_correction": "steering_controller",
 }
 EVENTS, RUN_STATUS = "diagnostics/events", "diagnostics/run_status"
@@ -375,8 +398,11 @@ def _assemble(tracks: dict[str, TopicTrack], steps: int, config: Config) -> Time
                 "wheel_slip": np.nan,
                 "steering_correction": 0.0,
                 "diagnostics/slip_target": config.slip.target_slip,
+                "estimate/velocity": np.nan,
             }[name]
         filled.update(cols)
+    if GROUND_SENSOR in filled:
+        data[GROUND_SENSOR] += 1.0
     missing = sorted(set(range(len(COLUMNS))) - filled)
     if missing:
         data[missing, :] = np.nan  # a plant topic not read: then there are no steps anyway

@@ -1,6 +1,6 @@
 """A graph run's bag written from an in-process time series, without the node graph.
 
-:func:`write_run_bag` lays out a bag exactly as the recorder node does (the twelve
+:func:`write_run_bag` lays out a bag exactly as the recorder node does (the
 per-step topics of ``ros/transport/contract.py``, one message per step with log time
 ``k * control_period``, then ``/diagnostics/run_status`` "finished" and the custom
 metadata), encoding each row of a :class:`~abgs_ros.sim.timeseries.TimeSeries` back
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..ros.transport import cdr
+from ..ros.transport import cdr, messages
 from ..sim.timeseries import COLUMNS, TimeSeries
 from .bag import BagWriter, qos_profiles_yaml
 
@@ -28,6 +28,8 @@ from .bag import BagWriter, qos_profiles_yaml
 STEP_TOPICS = (
     ("/clock", "rosgraph_msgs/msg/Clock"),
     ("/wheel_speeds", "std_msgs/msg/Float64MultiArray"),
+    ("/imu", "sensor_msgs/msg/Imu"),
+    ("/sensors/ground_velocity", "geometry_msgs/msg/TwistWithCovarianceStamped"),
     ("/vehicle/twist", "geometry_msgs/msg/TwistStamped"),
     ("/vehicle/pose", "geometry_msgs/msg/PoseStamped"),
     ("/vehicle/accel", "geometry_msgs/msg/AccelStamped"),
@@ -37,6 +39,7 @@ STEP_TOPICS = (
     ("/wheel_slip", "std_msgs/msg/Float64MultiArray"),
     ("/brake_torque", "std_msgs/msg/Float64MultiArray"),
     ("/diagnostics/slip_target", "std_msgs/msg/Float64MultiArray"),
+    ("/estimate/velocity", "std_msgs/msg/Float64MultiArray"),
     ("/steering_correction", "std_msgs/msg/Float64"),
 )
 STATUS_TOPICS = (
@@ -62,13 +65,25 @@ def encode_string(text: str) -> bytes:
 
 
 def step_messages(k: int, row: list[float], period_ns: int) -> list[tuple[str, bytes]]:
-    """The twelve per-step messages of step ``k`` whose series row is ``row``."""
+    """The per-step messages of step ``k`` whose series row is ``row``."""
     t = k * period_ns
     yaw = row[_col("yaw_rad")]
-    diag = [yaw, *row[_col("fz_n_fl") : _col("susp_zurd_mps") + 1]]
+    diag = [
+        yaw,
+        *row[_col("fz_n_fl") : _col("susp_zurd_mps") + 1],
+        *row[_wheels("omega_rps")],
+        row[_col("steer_driver_rad")],
+    ]
+    ground = None
+    if row[_col("ground_sensor")] == 1.0:
+        ground = (row[_col("ground_vx_mps")], row[_col("ground_vy_mps")])
+    imu = [row[_col(name)] for name in ("imu_ax_mps2", "imu_ay_mps2", "imu_yaw_rate_rps")]
+    estimate = [row[_col(name)] for name in ("vx_est_mps", "vy_est_mps", "yaw_rate_est_rps")]
     return [
         ("/clock", cdr.encode_clock(t)),
-        ("/wheel_speeds", cdr.encode_array(row[_wheels("omega_rps")])),
+        ("/wheel_speeds", cdr.encode_array(row[_wheels("omega_meas_rps")])),
+        ("/imu", messages.encode_imu(t, imu[:2], imu[2])),
+        ("/sensors/ground_velocity", messages.encode_ground_velocity(t, ground)),
         (
             "/vehicle/twist",
             cdr.encode_twist(
@@ -97,11 +112,12 @@ def step_messages(k: int, row: list[float], period_ns: int) -> list[tuple[str, b
             ),
         ),
         ("/driver/brake_request", cdr.encode_array(row[_wheels("request_nm")])),
-        ("/driver/steering_angle", cdr.encode_float64(row[_col("steer_driver_rad")])),
+        ("/driver/steering_angle", cdr.encode_float64(row[_col("steer_meas_rad")])),
         ("/diagnostics/plant", cdr.encode_array(diag, "value")),
         ("/wheel_slip", cdr.encode_array(row[_wheels("slip")])),
         ("/brake_torque", cdr.encode_array(row[_wheels("torque_cmd_nm")])),
         ("/diagnostics/slip_target", cdr.encode_array(row[_wheels("slip_target")])),
+        ("/estimate/velocity", messages.estimate_array(estimate)),
         ("/steering_correction", cdr.encode_float64(row[_col("steer_correction_rad")])),
     ]
 

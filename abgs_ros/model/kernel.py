@@ -37,6 +37,9 @@ VX, VY, R = _slots.take(3)  # base_link velocities v_x, v_y (m/s), yaw rate r (r
 OMEGA = _slots.block(WHEELS)  # wheel spin omega_i, rad/s
 TORQUE = _slots.block(WHEELS)  # applied brake torque T_b,i, N m (the actuator's state)
 AX_F, AY_F = _slots.take(2)  # lagged a_x, a_y feeding the load transfer (Eq. 25), m/s^2
+SLIP_X = _slots.block(WHEELS)  # transient slips s_x', s_y' the tyre forces see (relaxation,
+SLIP_Y = _slots.block(WHEELS)  # docs/model.md section 3.3); unused while the lengths are 0
+DELTA_C = _slots.one()  # compliance steer of the front wheels, rad (section 3.4)
 Z, ZD, TH, THD = _slots.take(4)  # half-car heave z, z' and pitch theta, theta' (nose down)
 ZUF, ZUFD, ZUR, ZURD = _slots.take(4)  # unsprung front and rear z_u, z_u'
 STATE = _slots.layout("")
@@ -59,6 +62,10 @@ P_MAX_SUBSTEP, P_STIFFNESS = _slots.take(2)  # the substep's bounds
 P_HEUN, P_HALF_CAR, P_LINEAR = _slots.take(3)  # switches, 1.0 or 0.0
 P_WHEEL_X = _slots.block(WHEELS)  # wheel positions x_i, m
 P_WHEEL_Y = _slots.block(WHEELS)  # y_i, m
+P_LOAD_SENS, P_FZ0, P_PKY2, P_PDY2 = _slots.take(4)  # switch, F_z0, p_ky2, p_dy2 (section 3.2)
+P_SIGMA_X, P_SIGMA_Y = _slots.take(2)  # relaxation lengths sigma_x, sigma_y, m (0: off)
+P_V_LOW = _slots.one()  # below this wheel speed the relaxation fades out (low-speed damping)
+P_COMPLIANCE, P_TAU_C = _slots.take(2)  # front lateral-force steer c_f (rad/N) and its lag
 PARAMETERS = _slots.layout("P_")
 
 # one surface of the road: its scale and Burckhardt's C1..C4 (Eq. 26)
@@ -75,6 +82,9 @@ R_HAS_AFTER, R_CHANGE_X, R_BUMP_HEIGHT, R_BUMP_X, R_MAX_SLOPE = _slots.take(5)
 ROAD = _slots.layout("R_")
 
 STATE_SIZE, P_SIZE, SURFACE_SIZE, ROAD_SIZE = STATE.size, PARAMETERS.size, SURFACE.size, ROAD.size
+
+#: f_D's floor: a load so far above F_z0 that 1 + p_dy2 dfz would vanish keeps a tenth
+MIN_FRICTION_FACTOR = 0.1
 
 #: rows of the ``forces`` output of :func:`derivative`: 4 wheels (F_x, F_y wheel frame),
 #: then (a_x, a_y)
@@ -127,14 +137,26 @@ def wheel_loads(front_n, rear_n, lateral_n, front_roll_share, floor_n, out):
 @njit(cache=True)
 def derivative(y, command, steer_rad, p, road, dy, forces):
     """dy/dt into ``dy``; ``command`` is already saturated to [0, T_b].  ``forces`` gets the
-    wheel-frame (F_x, F_y) of each tyre and the body (a_x, a_y)."""
+    wheel-frame (F_x, F_y) of each tyre and the body (a_x, a_y).
+
+    ``steer_rad`` is the commanded road-wheel angle; the front wheels stand at it plus the
+    compliance steer delta_c (state ``DELTA_C``, docs/model.md section 3.4).  Each switched
+    feature (load sensitivity, relaxation, compliance) is a branch that leaves the
+    floating-point operations of the model without it untouched when it is off."""
     psi, vx, vy, r = y[PSI], y[VX], y[VY], y[R]
     cos_psi, sin_psi = math.cos(psi), math.sin(psi)
+    compliance = p[P_COMPLIANCE]
+    if compliance != 0.0:
+        steer_rad = steer_rad + y[DELTA_C]
     cos_d, sin_d = math.cos(steer_rad), math.sin(steer_rad)
     fz_all = np.empty(4)
     normal_loads(y, p, road, fz_all)
     rw, v_eps, k_y = p[P_RW], p[P_VEPS], p[P_KY]
     linear = p[P_LINEAR] > 0.0
+    sigma_x, sigma_y, v_low = p[P_SIGMA_X], p[P_SIGMA_Y], p[P_V_LOW]
+    load_sensitive = p[P_LOAD_SENS] > 0.0
+    fz0, pdy2 = p[P_FZ0], p[P_PDY2]
+    pky2_sq = p[P_PKY2] * p[P_PKY2]
     for j in range(STATE_SIZE):
         dy[j] = 0.0
     fx_sum = 0.0
@@ -178,6 +200,28 @@ def derivative(y, command, steer_rad, p, road, dy, forces):
             fyw = -c_a * math.atan2(vwy, vwx if vwx > v_eps else v_eps)
         else:
             s_y = vwy / denominator
+            # relaxation (section 3.3): sigma ds'/dt = max(v_w, v_eps) (s - s'); the force
+            # sees s' + w (s - s'), w = 1 - d / v_low below v_low (low-speed damping)
+            if sigma_x > 0.0 or sigma_y > 0.0:
+                w_low = 0.0
+                if denominator < v_low:
+                    w_low = 1.0 - denominator / v_low
+                if sigma_x > 0.0:
+                    dy[SLIP_X + i] = (s_x - y[SLIP_X + i]) * denominator / sigma_x
+                    s_x = y[SLIP_X + i] + w_low * (s_x - y[SLIP_X + i])
+                if sigma_y > 0.0:
+                    dy[SLIP_Y + i] = (s_y - y[SLIP_Y + i]) * denominator / sigma_y
+                    s_y = y[SLIP_Y + i] + w_low * (s_y - y[SLIP_Y + i])
+            f_d = 1.0
+            if load_sensitive:
+                # section 3.2: f_K = K_y(F_z) / (K_y(F_z0) F_z / F_z0) of Pacejka's
+                # K_y = p_ky1 F_z0 sin(2 atan(F_z / (p_ky2 F_z0))), in its rational form
+                # (sin(2 atan x) = 2 x / (1 + x^2)); f_D = 1 + p_dy2 dfz, kept positive
+                ratio = fz / fz0
+                f_d = 1.0 + pdy2 * (ratio - 1.0)
+                if f_d < MIN_FRICTION_FACTOR:
+                    f_d = MIN_FRICTION_FACTOR
+                s_y = s_y * ((pky2_sq + 1.0) / (pky2_sq + ratio * ratio)) / f_d
             s = math.hypot(s_x, s_y)
             # mu(s, v_w) / s, Eq. 26, with its finite limit at s = 0
             if s < 1e-9:
@@ -193,6 +237,8 @@ def derivative(y, command, steer_rad, p, road, dy, forces):
                 )
             fxw = -gain * s_x
             fyw = -k_y * gain * s_y
+            if load_sensitive:
+                fyw = fyw * f_d
         if i < 2:
             fx = fxw * cos_d - fyw * sin_d
             fy = fxw * sin_d + fyw * cos_d
@@ -227,6 +273,9 @@ def derivative(y, command, steer_rad, p, road, dy, forces):
     dy[R] = mz / p[P_IZZ]
     dy[AX_F] = (ax - y[AX_F]) / p[P_TAU_LT]
     dy[AY_F] = (ay - y[AY_F]) / p[P_TAU_LT]
+    if compliance != 0.0:
+        # section 3.4: the front wheels steer by -c_f F_yf (wheel-frame axle force), lagged
+        dy[DELTA_C] = (-compliance * (forces[0, 1] + forces[1, 1]) - y[DELTA_C]) / p[P_TAU_C]
     if p[P_HALF_CAR] > 0.0:
         _suspension(y, p, road, dy, ax, cos_psi)
     forces[4, 0] = ax
@@ -257,23 +306,81 @@ def _suspension(y, p, road, dy, ax, cos_psi):
 def substeps(y, period_s, p, road):
     """How many substeps ``period_s`` needs at this state for stable wheel spin.
 
-    Bounds the fastest rolling wheel's spin eigenvalue from above with the largest load,
-    the stiffest surface and the slowest wheel centre (a locked wheel is held by the
-    constraint, not by the integrator, and does not count)."""
+    Without longitudinal relaxation: bounds the fastest rolling wheel's spin eigenvalue
+    from above with the largest load, the stiffest surface and the slowest wheel centre
+    (a locked wheel is held by the constraint, not by the integrator, and does not
+    count).  With it, or with lateral relaxation or compliance steer, the bounds of
+    :func:`_relaxed_eigenvalue` count as well (docs/model.md section 10)."""
+    fastest = 0.0
+    if p[P_SIGMA_X] > 0.0 or p[P_SIGMA_Y] > 0.0 or p[P_COMPLIANCE] != 0.0:
+        fastest = _relaxed_eigenvalue(y, p, road)
+    if not p[P_SIGMA_X] > 0.0:
+        spin = _spin_eigenvalue(y, p, road)
+        if spin > fastest:
+            fastest = spin
+    if fastest == 0.0:
+        return max(1, math.ceil(period_s / p[P_MAX_SUBSTEP] - 1e-9))
+    h = min(p[P_MAX_SUBSTEP], p[P_STIFFNESS] / fastest)
+    return max(1, math.ceil(period_s / h - 1e-9))
+
+
+@njit(cache=True)
+def _spin_eigenvalue(y, p, road):
+    """r_w^2 F_z,max k (C1 C2 - C3)_max / (I_w max(v_slowest, v_eps)), 1/s: the instantaneous
+    tyre's wheel-spin eigenvalue bound; 0 when no wheel is rolling."""
     rolling = False
     for i in range(4):
         if y[OMEGA + i] > 0.0:
             rolling = True
     if not rolling:
-        return max(1, math.ceil(period_s / p[P_MAX_SUBSTEP] - 1e-9))
+        return 0.0
     slowest = abs(y[VX]) - abs(y[R]) * 0.5 * p[P_TW]
     if slowest < p[P_VEPS]:
         slowest = p[P_VEPS]
     loads = np.empty(4)
     normal_loads(y, p, road, loads)
-    stiffest = p[P_RW] * p[P_RW] * loads.max() * road[R_MAX_SLOPE] / (p[P_IW] * slowest)
-    h = min(p[P_MAX_SUBSTEP], p[P_STIFFNESS] / stiffest)
-    return max(1, math.ceil(period_s / h - 1e-9))
+    return p[P_RW] * p[P_RW] * loads.max() * road[R_MAX_SLOPE] / (p[P_IW] * slowest)
+
+
+@njit(cache=True)
+def _relaxed_eigenvalue(y, p, road):
+    """Upper bounds (1/s) of the modes that relaxation and compliance steer add.
+
+    With sigma_x > 0 a wheel's spin no longer feels its slip at once: omega and s_x'
+    make the pair  d s_x'/dt = -(d / sigma_x) s_x' - (r_w / sigma_x) omega + ...,
+    d omega/dt = r_w F_z mu'(s_x') s_x' / I_w + ...,  whose eigenvalues are at most
+    max(d / sigma_x, omega_n), omega_n^2 = r_w^2 F_z k (C1 C2 - C3) / (sigma_x I_w), with d
+    the fastest wheel centre's max(v_w, v_eps), and below v_low the share w = 1 - v / v_low
+    of the instantaneous tyre's spin eigenvalue (:func:`_spin_eigenvalue`, at the slowest
+    wheel); the lateral lag adds d / sigma_y, the compliance loop (1 + c_f C_f) / tau_c
+    with C_f bounded from above."""
+    loads = np.empty(4)
+    normal_loads(y, p, road, loads)
+    fz_max = loads.max()
+    slope = road[R_MAX_SLOPE]
+    reach = max(p[P_LF], p[P_LR])
+    d = math.hypot(abs(y[VX]) + abs(y[R]) * 0.5 * p[P_TW], abs(y[VY]) + abs(y[R]) * reach)
+    if d < p[P_VEPS]:
+        d = p[P_VEPS]
+    fastest = 0.0
+    if p[P_SIGMA_X] > 0.0:
+        omega_n = p[P_RW] * math.sqrt(fz_max * slope / (p[P_SIGMA_X] * p[P_IW]))
+        fastest = max(d / p[P_SIGMA_X], omega_n)
+        # below v_low the force takes w of the instantaneous slip: w times its stiffness
+        slowest = max(abs(y[VX]) - abs(y[R]) * 0.5 * p[P_TW], p[P_VEPS])
+        if slowest < p[P_V_LOW]:
+            fastest = max(fastest, (1.0 - slowest / p[P_V_LOW]) * _spin_eigenvalue(y, p, road))
+    if p[P_SIGMA_Y] > 0.0:
+        fastest = max(fastest, d / p[P_SIGMA_Y])
+    if p[P_COMPLIANCE] != 0.0:
+        bound = 1.0  # the largest f_K: 1, or (p_ky2^2 + 1) / p_ky2^2 with load sensitivity
+        if p[P_LOAD_SENS] > 0.0:
+            bound = 1.0 + 1.0 / (p[P_PKY2] * p[P_PKY2])
+        front = 2.0 * p[P_KY] * slope * fz_max * bound
+        if p[P_LINEAR] > 0.0:
+            front = 2.0 * p[P_CAF]
+        fastest = max(fastest, (1.0 + abs(p[P_COMPLIANCE]) * front) / p[P_TAU_C])
+    return fastest
 
 
 @njit(cache=True)
@@ -323,10 +430,29 @@ def true_slip(y, steer_rad, p, out):
         xi, yi = p[P_WHEEL_X + i], p[P_WHEEL_Y + i]
         u, w = y[VX] - y[R] * yi, y[VY] + y[R] * xi
         d = steer_rad if i < 2 else 0.0
+        if i < 2 and p[P_COMPLIANCE] != 0.0:
+            d = steer_rad + y[DELTA_C]
         vwx = u * math.cos(d) + w * math.sin(d)
         vwy = w * math.cos(d) - u * math.sin(d)
         v_w = math.hypot(vwx, vwy)
         out[i] = (vwx - max(y[OMEGA + i], 0.0) * p[P_RW]) / max(v_w, p[P_VEPS])
+
+
+@njit(cache=True)
+def instant_slips(y, steer_rad, p, out):
+    """(s_x, s_y) of each wheel into ``out[i]``: the slips the tyre would see without
+    relaxation, which are the transient slips' steady state (for setting them)."""
+    for i in range(4):
+        xi, yi = p[P_WHEEL_X + i], p[P_WHEEL_Y + i]
+        u, w = y[VX] - y[R] * yi, y[VY] + y[R] * xi
+        d = 0.0
+        if i < 2:
+            d = steer_rad + y[DELTA_C] if p[P_COMPLIANCE] != 0.0 else steer_rad
+        vwx = u * math.cos(d) + w * math.sin(d)
+        vwy = w * math.cos(d) - u * math.sin(d)
+        denominator = max(math.hypot(vwx, vwy), p[P_VEPS])
+        out[i, 0] = (vwx - max(y[OMEGA + i], 0.0) * p[P_RW]) / denominator
+        out[i, 1] = vwy / denominator
 
 
 _warm = False
@@ -344,4 +470,5 @@ def warm_up() -> None:
     derivative(y, command, 0.0, p, road, np.empty(STATE_SIZE), np.empty((FORCE_ROWS, 2)))
     advance(y, command, 0.0, 1e-3, p, road)
     true_slip(y, 0.0, p, out)
+    instant_slips(y, 0.0, p, np.empty((4, 2)))
     _warm = True

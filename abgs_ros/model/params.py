@@ -30,13 +30,17 @@ import yaml
 
 from .schema import MODES, ConfigError, ParamSpec
 from .schema_control import CONTROL_SPECS
+from .schema_estimator import ESTIMATOR_SPECS
 from .schema_plant import PLANT_SPECS, SCENARIO_SPECS, SURFACE_SPECS
+from .schema_sensors import SENSING_SPECS
 from .sections import (
     Actuator,
     Config,
     Scenario,
+    Sensing,
     SimSettings,
     SlipControl,
+    SpeedEstimation,
     SteeringControl,
     SurfaceParams,
     Suspension,
@@ -57,8 +61,10 @@ __all__ = [
     "ConfigError",
     "ParamSpec",
     "Scenario",
+    "Sensing",
     "SimSettings",
     "SlipControl",
+    "SpeedEstimation",
     "SteeringControl",
     "SurfaceParams",
     "Suspension",
@@ -79,10 +85,21 @@ __all__ = [
 MAX_PARAMETER_FILE_BYTES = 1 << 20
 #: aliases can make a small file expand into millions of keys; the schema has a few hundred
 MAX_PARAMETERS = 100_000
-CONFIG_FILES = ("vehicle.yaml", "surfaces.yaml", "controllers.yaml", "scenarios.yaml")
+CONFIG_FILES = (
+    "vehicle.yaml",
+    "surfaces.yaml",
+    "controllers.yaml",
+    "scenarios.yaml",
+    "sensors.yaml",
+)
 
 #: the keys with a fixed name (the others are ``surfaces.NAME.x`` and ``scenarios.NAME.x``)
-FIXED_SPECS: tuple[ParamSpec, ...] = (*PLANT_SPECS, *CONTROL_SPECS)
+FIXED_SPECS: tuple[ParamSpec, ...] = (
+    *PLANT_SPECS,
+    *CONTROL_SPECS,
+    *SENSING_SPECS,
+    *ESTIMATOR_SPECS,
+)
 
 
 # ---------------------------------------------------------------------- loading
@@ -267,6 +284,8 @@ def load_config(
         sim=_section(checked, SimSettings, "sim"),
         slip=_section(checked, SlipControl, "slip"),
         steering=_section(checked, SteeringControl, "steering"),
+        sensing=_section(checked, Sensing, "sensing"),
+        speed_estimator=_section(checked, SpeedEstimation, "speed_estimator"),
         surfaces=surfaces,
         scenarios=scenarios,
         flat=checked,

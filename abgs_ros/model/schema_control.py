@@ -47,6 +47,27 @@ SLIP_SPECS: tuple[ParamSpec, ...] = (
     ),
     real("slip.activation_speed_mps", "m/s", "v_on: below it, conventional braking", 0.0, 20.0),
     real(
+        "slip.wheel_speed_filter_alpha",
+        "-",
+        "tone-wheel tracker: share of a new reading's error taken into the speed",
+        0.0,
+        1.0,
+    ),
+    real(
+        "slip.wheel_speed_filter_beta",
+        "-",
+        "tone-wheel tracker: share of it taken into the wheel acceleration",
+        0.0,
+        2.0,
+    ),
+    real(
+        "slip.sensor_delay_teeth",
+        "-",
+        "delay of the wheel speed the slip loop sees, in tooth intervals (gain schedule)",
+        0.0,
+        10.0,
+    ),
+    real(
         "slip.lateral_target_reduction",
         "-",
         "integrated: share of the friction-circle target s_x = sqrt(lambda*^2 - s_y^2) taken "
@@ -193,6 +214,20 @@ SLIP_SPECS: tuple[ParamSpec, ...] = (
         "-",
         "surface fit: a sample this far (in mu) from the fitted curve restarts the fit",
         2.0,
+    ),
+    real(
+        "slip.estimator_reset_filter_s",
+        "s",
+        "surface fit, tone wheels: time constant of the reset test's residual low-pass",
+        0.0,
+        1.0,
+    ),
+    real(
+        "slip.estimator_min_speed_mps",
+        "m/s",
+        "surface fit, tone wheels: below this wheel speed the fit is held",
+        0.0,
+        30.0,
     ),
     positive(
         "slip.estimator_min_samples",

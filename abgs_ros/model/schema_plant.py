@@ -63,6 +63,48 @@ TYRE_SPECS: tuple[ParamSpec, ...] = (
         "tyre.cornering_stiffness_rear_npr", "N/rad", "C_ar per tyre, linear model (Eq. 4)", 1e7
     ),
     positive("tyre.min_slip_speed_mps", "m/s", "v_eps, floor of the slip denominator", 5.0),
+    ParamSpec(
+        "tyre.load_sensitivity",
+        "bool",
+        "",
+        "combined slip: cornering stiffness and lateral friction degressive in load (section 3.2)",
+    ),
+    real("tyre.nominal_load_n", "N", "F_z0, nominal load of the load sensitivity", 500.0, 20000.0),
+    real(
+        "tyre.stiffness_peak_load_ratio",
+        "-",
+        "p_ky2: the cornering stiffness peaks at F_z = p_ky2 F_z0 (Pacejka)",
+        0.5,
+        10.0,
+    ),
+    real(
+        "tyre.friction_load_slope",
+        "-",
+        "p_dy2: lateral peak friction factor 1 + p_dy2 (F_z - F_z0) / F_z0 (Pacejka)",
+        -0.5,
+        0.0,
+    ),
+    real(
+        "tyre.relaxation_length_x_m",
+        "m",
+        "sigma_x, longitudinal relaxation length of the combined-slip tyre (0: none)",
+        0.0,
+        3.0,
+    ),
+    real(
+        "tyre.relaxation_length_y_m",
+        "m",
+        "sigma_y, lateral relaxation length of the combined-slip tyre (0: none)",
+        0.0,
+        3.0,
+    ),
+    real(
+        "tyre.relaxation_fade_speed_mps",
+        "m/s",
+        "v_low: below it the relaxed force blends into the instantaneous one (0: never)",
+        0.0,
+        30.0,
+    ),
 )
 
 
@@ -85,6 +127,19 @@ SUSPENSION_SPECS: tuple[ParamSpec, ...] = (
         1.0,
     ),
     real("suspension.front_roll_share", "-", "front axle share of lateral load transfer", 0.0, 1.0),
+    real(
+        "suspension.front_compliance_steer_radpn",
+        "rad/N",
+        "c_f, front road-wheel angle lost per N of front axle lateral force (0: rigid)",
+        0.0,
+        1e-4,
+    ),
+    positive(
+        "suspension.compliance_steer_lag_s",
+        "s",
+        "tau_c, first-order lag of the compliance steer behind the force",
+        1.0,
+    ),
 )
 
 
@@ -109,6 +164,11 @@ SIM_SPECS: tuple[ParamSpec, ...] = (
     ),
     positive("sim.stop_speed_mps", "m/s", "the run ends when the speed falls below this", 5.0),
     positive("sim.max_duration_s", "s", "hard limit on simulated time", 3600.0),
+    string(
+        "sim.turn_settling",
+        "how a turn reaches its steady state before t = 0: speed held at V_0, or coasting",
+        ("hold_speed", "coast"),
+    ),
 )
 
 

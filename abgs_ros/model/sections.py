@@ -58,6 +58,13 @@ class Tyre:
     cornering_stiffness_front_npr: float
     cornering_stiffness_rear_npr: float
     min_slip_speed_mps: float
+    load_sensitivity: bool
+    nominal_load_n: float
+    stiffness_peak_load_ratio: float
+    friction_load_slope: float
+    relaxation_length_x_m: float
+    relaxation_length_y_m: float
+    relaxation_fade_speed_mps: float
 
 
 @dataclass(frozen=True)
@@ -71,6 +78,8 @@ class Suspension:
     tyre_stiffness_rear_npm: float
     load_transfer_filter_s: float
     front_roll_share: float
+    front_compliance_steer_radpn: float
+    compliance_steer_lag_s: float
 
 
 @dataclass(frozen=True)
@@ -88,6 +97,7 @@ class SimSettings:
     integrator: str
     stop_speed_mps: float
     max_duration_s: float
+    turn_settling: str
 
 
 @dataclass(frozen=True)
@@ -100,6 +110,9 @@ class SlipControl:
     derivative_filter_s: float
     gain_reference_speed_mps: float
     activation_speed_mps: float
+    wheel_speed_filter_alpha: float
+    wheel_speed_filter_beta: float
+    sensor_delay_teeth: float
     lateral_target_reduction: float
     lateral_target_floor: float
     estimator_shared_lateral_accel_mps2: float
@@ -123,6 +136,8 @@ class SlipControl:
     estimator_memory_s: float
     estimator_min_slip: float
     estimator_reset_error: float
+    estimator_reset_filter_s: float
+    estimator_min_speed_mps: float
     estimator_min_samples: float
     estimator_update_period_s: float
     estimator_load_filter_s: float
@@ -157,6 +172,58 @@ class SteeringControl:
     max_correction_rad: float
     max_rate_radps: float
     assumed_mu: float
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """The car's sensors (model/sensors.py, config/sensors.yaml)."""
+
+    model: str
+    seed: int
+    ground_speed_sensor: bool
+    ground_speed_noise_mps: float
+    tone_wheel_teeth: int
+    tone_wheel_jitter_s: float
+    tone_wheel_timeout_s: float
+    imu_rate_hz: float
+    imu_bandwidth_hz: float
+    imu_accel_noise_mps2: float
+    imu_accel_bias_std_mps2: float
+    imu_accel_bias_x_mps2: float
+    imu_accel_bias_y_mps2: float
+    imu_gyro_noise_rps: float
+    imu_gyro_bias_std_rps: float
+    imu_gyro_bias_rps: float
+    steering_resolution_deg: float
+    steering_noise_deg: float
+
+
+@dataclass(frozen=True)
+class SpeedEstimation:
+    """The reference-speed estimator (control/speed_estimator.py)."""
+
+    brake_threshold_nm: float
+    release_hold_s: float
+    speed_prior_mps: float
+    speed_process_noise_mps: float
+    wheel_distance_noise_m: float
+    accel_bias_prior_mps2: float
+    accel_bias_drift_mps2: float
+    max_accel_bias_mps2: float
+    gyro_bias_time_constant_s: float
+    max_gyro_bias_rps: float
+    wheel_filter_s: float
+    wheel_rise_filter_s: float
+    wheel_rise_gain_per_s: float
+    wheel_rise_margin: float
+    imu_delay_s: float
+    standstill_accel_mps2: float
+    standstill_time_s: float
+    lateral_process_noise_mps: float
+    lateral_model_noise_mps: float
+    lateral_braking_time_constant_s: float
+    rear_cornering_stiffness_per_load: float
+    min_speed_mps: float
 
 
 @dataclass(frozen=True)
@@ -207,6 +274,8 @@ class Config:
     sim: SimSettings
     slip: SlipControl
     steering: SteeringControl
+    sensing: Sensing
+    speed_estimator: SpeedEstimation
     surfaces: Mapping[str, SurfaceParams]
     scenarios: Mapping[str, Scenario]
     flat: Mapping[str, Any] = field(repr=False, compare=False, default_factory=dict)

@@ -14,8 +14,11 @@ and Nielsen)::
 
 and the linear lateral tyre of Eq. 4, ``F_y = -C_a alpha``, are evaluated per wheel
 inside the plant's derivative (model/kernel.py), written out there because it is the
-innermost loop of the simulation; this module holds the curve itself, its peak and
-its slope, which the controllers' fitted curves and the oracle use too.
+innermost loop of the simulation.  There, with ``tyre.load_sensitivity``, the lateral
+slip is scaled by f_K / f_D and the lateral force by f_D (Pacejka's load-degressive
+cornering stiffness and peak, docs/model.md section 3.2), and with relaxation lengths
+the forces see a lagged slip (section 3.3).  This module holds the curve itself, its
+peak and its slope, which the controllers' fitted curves and the oracle use too.
 test/test_tyre.py checks the plant's own forces against this curve.
 """
 
@@ -93,3 +96,13 @@ def curve_peak(c1, c2, c3, c4, speed_mps, guess):
             break
         s = new
     return s, curve_mu(c1, c2, c3, c4, s, speed_mps)
+
+
+@njit(cache=True)
+def combined_fx(c1, c2, c3, c4, sx, sy, speed_mps):
+    """Longitudinal force coefficient F_x / F_z at slip (sx, sy) on a curve (combined slip:
+    mu(s, v) s_x / s at the resultant slip s, full slide beyond s = 1)."""
+    s = math.hypot(sx, sy)
+    if s <= 1e-9:
+        return 0.0
+    return curve_mu(c1, c2, c3, c4, s if s < 1.0 else 1.0, speed_mps) * sx / s

@@ -16,6 +16,12 @@ Wheel spin (Eq. 22/24 with the inertia the paper leaves out)::
 
 and a locked wheel (omega_i = 0) stays locked while the brake holds the tyre torque.
 
+Tyres (docs/model.md section 3): combined-slip Burckhardt with, each switchable,
+load-sensitive lateral stiffness and friction (lateral slip scaled by f_K / f_D, the
+lateral force by f_D), first-order relaxation of the slips
+(sigma ds'/dt = max(v_w, v_eps) (s - s'), states ``SLIP_X``, ``SLIP_Y``), and front
+lateral-force compliance steer (delta_c' = (-c_f F_yf - delta_c) / tau_c, ``DELTA_C``).
+
 Normal loads, quasi-static (Eq. 25 with a_x in place of V_x)::
 
     F_zf = (m g l_r - m a_x h) / L,   F_zr = (m g l_f + m a_x h) / L
@@ -36,13 +42,15 @@ The ODE is integrated with an explicit Runge-Kutta method, Heun's two-stage
 (default) or the classical four-stage (``sim.integrator``), inputs held over the
 control period; the substep is the smaller of ``sim.max_substep_s`` and
 ``sim.stiffness_step_factor`` over an upper bound of the fastest rolling wheel's
-spin eigenvalue r_w^2 F_z k (C1 C2 - C3) / (I_w max(v_w, v_eps)): both methods are
+spin eigenvalue r_w^2 F_z k (C1 C2 - C3) / (I_w max(v_w, v_eps)), or with relaxation of
+the bounds of the relaxed modes (kernel ``_relaxed_eigenvalue``): both methods are
 stable for h |lambda| <= 2.  Halving the step moves the straight_dry stopping
 distance by about 1e-6 (relative), see test/test_accuracy.py.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -55,8 +63,11 @@ from . import kernel
 from .kernel import (  # noqa: F401
     AX_F,
     AY_F,
+    DELTA_C,
     OMEGA,
     PSI,
+    SLIP_X,
+    SLIP_Y,
     STATE_SIZE,
     TH,
     THD,
@@ -185,6 +196,15 @@ def plant_parameters(config: Config, half_car: bool) -> dict:
         "LINEAR": float(t.lateral_model == "linear"),
         "WHEEL_X": [xi for xi, _ in positions],
         "WHEEL_Y": [yi for _, yi in positions],
+        "LOAD_SENS": float(t.load_sensitivity),
+        "FZ0": t.nominal_load_n,
+        "PKY2": t.stiffness_peak_load_ratio,
+        "PDY2": t.friction_load_slope,
+        "SIGMA_X": t.relaxation_length_x_m,
+        "SIGMA_Y": t.relaxation_length_y_m,
+        "V_LOW": t.relaxation_fade_speed_mps,
+        "COMPLIANCE": s.front_compliance_steer_radpn,
+        "TAU_C": s.compliance_steer_lag_s,
     }
 
 
@@ -279,6 +299,34 @@ class VehicleModel:
         for i, (_, yi) in enumerate(self.positions):
             y[OMEGA + i] = (speed_mps - yaw_rate_rps * yi) / self.rw
         y[AY_F] = speed_mps * yaw_rate_rps  # steady turn: a_y = v r
+        return self.steady_slip_state(y, 0.0)
+
+    def steady_slip_state(self, y: Sequence[float], steer_rad: float) -> list[float]:
+        """``y`` with the transient slips (``SLIP_X``, ``SLIP_Y``) at their steady state, the
+        slips of the wheels' motion at road-wheel angle ``steer_rad`` (plus ``DELTA_C``): the
+        tyre forces are then those of the tyre without relaxation."""
+        slips = np.empty((4, 2))
+        kernel.instant_slips(
+            np.asarray(y, dtype=np.float64), float(steer_rad), self.parameters, slips
+        )
+        y = list(y)
+        y[SLIP_X : SLIP_X + 4] = slips[:, 0].tolist()
+        y[SLIP_Y : SLIP_Y + 4] = slips[:, 1].tolist()
+        return y
+
+    def hold_speed(self, y: Sequence[float], speed_mps: float) -> list[float]:
+        """The speed governor of the turn settling and the circular test (docs/model.md
+        section 8.1): ``y`` with v_x, v_y and the wheel spins scaled by V / |v|, so that the
+        speed is ``speed_mps`` and the sideslip and every slip are kept, and the lagged a_x
+        zeroed.  It stands for the drive torque the model has not: a car held at constant
+        speed has no net longitudinal ground force, hence no pitch load transfer."""
+        y = list(y)
+        scale = speed_mps / math.hypot(y[VX], y[VY])
+        y[VX] *= scale
+        y[VY] *= scale
+        for i in range(4):
+            y[OMEGA + i] *= scale
+        y[AX_F] = 0.0
         return y
 
     def true_slip(self, y: Sequence[float], steer_rad: float) -> list[float]:

@@ -75,6 +75,7 @@ def run_inprocess(
             now[sched.BRAKE_TORQUE],
             now[sched.STEERING_CORRECTION],
             now[sched.SLIP_TARGET],
+            now[sched.ESTIMATE],
         )
         if plant.finished:
             break

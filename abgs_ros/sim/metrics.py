@@ -85,7 +85,12 @@ def compute_metrics(
     t = a["time_s"]
     steps = len(t)
     sim_time = float(t[-1]) if steps else 0.0
-    metrics: dict = {"scenario": scenario_name, "mode": mode, "engine": engine}
+    metrics: dict = {
+        "scenario": scenario_name,
+        "mode": mode,
+        "engine": engine,
+        "sensing": config.sensing.model,
+    }
     driver = Driver.for_scenario(config, sc)
     k_us = driver.understeer_gradient
     wheelbase = config.vehicle.wheelbase_m
@@ -101,6 +106,7 @@ def compute_metrics(
         metrics.update(_yaw_metrics(a, speed, onset, wheelbase, k_us))
         metrics.update(_limit_metrics(config, sc, a, onset, stop))
         metrics.update(_slip_metrics(config, sc, series, a, onset))
+        metrics.update(_estimate_metrics(a, speed, onset))
     else:
         metrics.update(
             stopped=False,
@@ -217,6 +223,31 @@ def _slip_metrics(config: Config, sc, series: TimeSeries, a: dict, onset: int) -
         rate = float(np.max(np.abs(np.diff(cmd, axis=0))) / config.sim.control_period_s)
     out["max_torque_rate_nmps"] = rate
     return out
+
+
+#: the speed estimate is judged above this speed (below it the tone wheels' edges are
+#: too sparse for any estimator, and ABS hands back to plain braking)
+ESTIMATE_MIN_SPEED_MPS = 5.0
+
+
+def _estimate_metrics(a: dict, speed: np.ndarray, onset: int) -> dict:
+    """The speed estimator's error against the true v_x while the driver brakes and the car
+    is faster than ESTIMATE_MIN_SPEED_MPS: RMS and largest (m/s), and the RMS of the error
+    relative to the speed (%).  None when the window is empty (0 with ideal sensing)."""
+    window = (a["request_nm_fl"][onset:] > 0.0) & (speed[onset:] > ESTIMATE_MIN_SPEED_MPS)
+    error = (a["vx_est_mps"][onset:] - a["vx_mps"][onset:])[window]
+    if not error.size:
+        return dict(
+            speed_estimate_rms_error_mps=None,
+            speed_estimate_max_error_mps=None,
+            speed_estimate_rms_error_pct=None,
+        )
+    relative = error / a["vx_mps"][onset:][window]
+    return dict(
+        speed_estimate_rms_error_mps=float(np.sqrt(np.mean(error**2))),
+        speed_estimate_max_error_mps=float(np.max(np.abs(error))),
+        speed_estimate_rms_error_pct=float(100.0 * np.sqrt(np.mean(relative**2))),
+    )
 
 
 def _suspension_metrics(config: Config, sc, a) -> dict:

@@ -11,7 +11,8 @@ import math
 from dataclasses import dataclass, field
 
 from ..model.params import Config
-from ..model.vehicle import OMEGA, PSI, STATE_SIZE, TORQUE, VX, VY, R, Road, VehicleModel, X, Y
+from ..model.sensors import Measurement, SensorSuite
+from ..model.vehicle import OMEGA, PSI, STATE_SIZE, TORQUE, VX, VY, R, Road, VehicleModel, X, Y, Z
 from .scenario import Driver
 
 
@@ -33,6 +34,8 @@ class Sensors:
     suspension: list[float] = field(
         default_factory=list
     )  # z, z', theta, theta', z_uf, z_uf', z_ur, z_ur'
+    #: what the car's sensors read at t_k (model/sensors.py): all the controllers see
+    measured: Measurement | None = None
 
 
 class PlantSession:
@@ -51,6 +54,10 @@ class PlantSession:
         if not sc.straight:
             self.state = self._settle_turn(self.state)
         self.step_index = 0
+        self.sensor_suite = SensorSuite(config)
+        # the sensors' reading of the current step: measured once a step, however often
+        # sensors() is asked (the sensor models have state and noise)
+        self._measured: tuple[int, Measurement] | None = None
         self.last_correction_rad = 0.0
         self._previous = (self.state[VX], self.state[VY], self.state[R])
         self.stopped = False
@@ -59,10 +66,19 @@ class PlantSession:
     def _settle_turn(self, y: list[float]) -> list[float]:
         """Start a turn in its steady state: hold the driver's angle with the brakes off
         for 3 s (ten times the slowest lateral time constant here), then put the car back
-        at the origin heading +x, keeping its velocities, wheel spin and load transfer."""
+        at the origin heading +x, keeping its velocities, wheel spin and load transfer.
+
+        ``sim.turn_settling``: ``hold_speed`` holds the speed at V_0 after every period
+        (:meth:`VehicleModel.hold_speed`, the circular test's governor, docs/model.md
+        section 8.1), so the run starts at V_0; ``coast`` lets the car coast (the
+        steered tyres' drag costs it about 0.4 m/s)."""
         delta = self.driver.steering_angle_rad
+        hold = self.config.sim.turn_settling == "hold_speed"
+        speed = self.scenario.initial_speed_mps
         for _ in range(int(round(3.0 / self.period_s))):
             y = self.model.advance(y, [0.0] * 4, delta, self.period_s)
+            if hold:
+                y = self.model.hold_speed(y, speed)
         y[X] = y[Y] = y[PSI] = 0.0
         return y
 
@@ -90,6 +106,16 @@ class PlantSession:
         )
         request = self.driver.brake_request(t)
         delta = self.driver.steering_angle_rad
+        if self._measured is None or self._measured[0] != self.step_index:
+            measured = self.sensor_suite.measure(
+                t,
+                [y[OMEGA + i] for i in range(4)],
+                (accel[0], accel[1]),
+                y[R],
+                (y[VX], y[VY]),
+                delta,
+            )
+            self._measured = (self.step_index, measured)
         sensors = Sensors(
             step=self.step_index,
             time_s=t,
@@ -99,6 +125,7 @@ class PlantSession:
             accel=accel,
             brake_request=[request] * 4,
             steering_angle=delta,
+            measured=self._measured[1],
         )
         return self.add_diagnostics(sensors) if diagnostics else sensors
 
@@ -109,7 +136,7 @@ class PlantSession:
         sensors.true_slip = self.model.true_slip(
             y, sensors.steering_angle + self.last_correction_rad
         )
-        sensors.suspension = list(y[16:STATE_SIZE])
+        sensors.suspension = list(y[Z:STATE_SIZE])
         return sensors
 
     def fallback_brake(self) -> list[float]:

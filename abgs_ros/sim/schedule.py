@@ -2,14 +2,19 @@
 
 Per control step k:
 
-1. ``plant`` (sense) publishes the sensors of t_k: ``wheel_speeds``, ``vehicle/twist``,
-   ``driver/brake_request``, ``driver/steering_angle``.
-2. ``slip_controller`` reads those of step k and publishes ``brake_torque``,
-   ``wheel_slip`` and ``diagnostics/slip_target``.
-3. ``steering_controller`` reads the twist and the driver's angle of step k and the
-   slip controller's ``wheel_slip`` and ``brake_torque`` of step k - 1 (zeros before
-   step 0): one control period of delay on its feed-forward, so that both controllers
-   compute in parallel in the node graph (two message hops per step, not three).
+1. ``plant`` (sense) publishes what the car's sensors read at t_k (model/sensors.py):
+   ``wheel_speeds``, ``imu``, ``sensors/ground_velocity`` (an optical ground-speed
+   sensor, fitted only with ideal sensing), ``driver/brake_request`` and
+   ``driver/steering_angle``.  The ground truth (``vehicle/twist``, pose, accel,
+   ``diagnostics/plant``) goes to the recorder only: no stage reads it.
+2. ``slip_controller`` reads those of step k, estimates the vehicle's velocity
+   (control/speed_estimator.py) and publishes ``brake_torque``, ``wheel_slip``,
+   ``diagnostics/slip_target`` and the estimate ``estimate/velocity``.
+3. ``steering_controller`` reads the IMU, the ground-speed sensor and the driver's
+   angle of step k, and the slip controller's ``estimate/velocity``, ``wheel_slip`` and
+   ``brake_torque`` of step k - 1 (zeros before step 0): one control period of delay,
+   so that both controllers compute in parallel in the node graph (two message hops
+   per step, not three).
 4. ``plant`` (act) reads ``brake_torque`` and ``steering_correction`` of step k and
    integrates to t_(k+1).
 
@@ -27,16 +32,21 @@ from dataclasses import dataclass
 
 #: the topics the schedule moves (names relative to the graph's namespace)
 WHEEL_SPEEDS = "wheel_speeds"
-TWIST = "vehicle/twist"
+IMU = "imu"
+GROUND_VELOCITY = "sensors/ground_velocity"
 BRAKE_REQUEST = "driver/brake_request"
 STEERING_ANGLE = "driver/steering_angle"
 BRAKE_TORQUE = "brake_torque"
 WHEEL_SLIP = "wheel_slip"
 SLIP_TARGET = "diagnostics/slip_target"
 STEERING_CORRECTION = "steering_correction"
+ESTIMATE = "estimate/velocity"
 
 #: what a lagged wheel input reads before its producer's first message
 NO_WHEEL_VALUES = (0.0, 0.0, 0.0, 0.0)
+#: what the lagged velocity estimate reads before step 0: none (the steering
+#: controller then has no speed to work with and corrects nothing)
+NO_ESTIMATE = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -65,15 +75,28 @@ class Stage:
         return tuple(i.topic for i in self.inputs if i.lag == 1)
 
 
-SENSE = Stage("plant", (), (WHEEL_SPEEDS, TWIST, BRAKE_REQUEST, STEERING_ANGLE))
+SENSE = Stage("plant", (), (WHEEL_SPEEDS, IMU, GROUND_VELOCITY, BRAKE_REQUEST, STEERING_ANGLE))
 SLIP = Stage(
     "slip_controller",
-    (Input(WHEEL_SPEEDS), Input(TWIST), Input(BRAKE_REQUEST)),
-    (BRAKE_TORQUE, WHEEL_SLIP, SLIP_TARGET),
+    (
+        Input(WHEEL_SPEEDS),
+        Input(IMU),
+        Input(GROUND_VELOCITY),
+        Input(BRAKE_REQUEST),
+        Input(STEERING_ANGLE),
+    ),
+    (BRAKE_TORQUE, WHEEL_SLIP, SLIP_TARGET, ESTIMATE),
 )
 STEERING = Stage(
     "steering_controller",
-    (Input(TWIST), Input(STEERING_ANGLE), Input(WHEEL_SLIP, lag=1), Input(BRAKE_TORQUE, lag=1)),
+    (
+        Input(IMU),
+        Input(GROUND_VELOCITY),
+        Input(STEERING_ANGLE),
+        Input(ESTIMATE, lag=1, before_start=NO_ESTIMATE),
+        Input(WHEEL_SLIP, lag=1),
+        Input(BRAKE_TORQUE, lag=1),
+    ),
     (STEERING_CORRECTION,),
 )
 ACT = Stage("plant", (Input(BRAKE_TORQUE), Input(STEERING_CORRECTION)), ())
@@ -88,11 +111,13 @@ for _stage in STAGES:  # the schedule is a promise about lags: keep it checkable
 
 def sensor_values(sensors) -> dict:
     """The sense stage's outputs from a :class:`~abgs_ros.sim.plant.Sensors`."""
+    m = sensors.measured
     return {
-        WHEEL_SPEEDS: sensors.wheel_speeds,
-        TWIST: sensors.twist,
+        WHEEL_SPEEDS: m.wheel_speeds,
+        IMU: (m.accel[0], m.accel[1], m.yaw_rate),
+        GROUND_VELOCITY: m.ground_velocity,
         BRAKE_REQUEST: sensors.brake_request,
-        STEERING_ANGLE: sensors.steering_angle,
+        STEERING_ANGLE: m.steering_angle,
     }
 
 
@@ -118,8 +143,19 @@ def slip_stepper(controller) -> Stepper:
     """The slip controller's stage (control/slip.py, eq. 3-5 of the paper)."""
 
     def step(got: dict) -> dict:
-        slip, torque = controller.step(got[WHEEL_SPEEDS], got[TWIST], got[BRAKE_REQUEST])
-        return {BRAKE_TORQUE: torque, WHEEL_SLIP: slip, SLIP_TARGET: controller.targets}
+        slip, torque = controller.step(
+            got[WHEEL_SPEEDS],
+            got[IMU],
+            got[GROUND_VELOCITY],
+            got[BRAKE_REQUEST],
+            got[STEERING_ANGLE],
+        )
+        return {
+            BRAKE_TORQUE: torque,
+            WHEEL_SLIP: slip,
+            SLIP_TARGET: controller.targets,
+            ESTIMATE: controller.estimate,
+        }
 
     return Stepper(SLIP, step, controller.learn)
 
@@ -129,7 +165,12 @@ def steering_stepper(controller) -> Stepper:
 
     def step(got: dict) -> dict:
         correction = controller.step(
-            got[TWIST], got[STEERING_ANGLE], got[WHEEL_SLIP], got[BRAKE_TORQUE]
+            got[IMU],
+            got[GROUND_VELOCITY],
+            got[ESTIMATE],
+            got[STEERING_ANGLE],
+            got[WHEEL_SLIP],
+            got[BRAKE_TORQUE],
         )
         return {STEERING_CORRECTION: correction}
 

@@ -60,6 +60,20 @@ COLUMNS: tuple[str, ...] = tuple(
         "susp_zur_m",
         "susp_zurd_mps",
     ]
+    # what the controllers saw: the sensors' readings and the speed estimate
+    + _wheels("omega_meas_rps")
+    + [
+        "imu_ax_mps2",
+        "imu_ay_mps2",
+        "imu_yaw_rate_rps",
+        "steer_meas_rad",
+        "ground_vx_mps",
+        "ground_vy_mps",
+        "ground_sensor",  # 1 when a ground-speed sensor is fitted (ideal sensing), else 0
+        "vx_est_mps",
+        "vy_est_mps",
+        "yaw_rate_est_rps",
+    ]
 )
 _INDEX = {name: j for j, name in enumerate(COLUMNS)}
 #: rows converted to the array at once: large enough that numpy's per-call cost vanishes
@@ -93,8 +107,11 @@ class TimeSeries:
         torque: Sequence[float],
         correction: float,
         targets: Sequence[float],
+        estimate: Sequence[float],
     ) -> None:
         s = sensors
+        m = s.measured
+        ground = m.ground_velocity
         self._pending.append(
             [
                 s.time_s,
@@ -113,6 +130,12 @@ class TimeSeries:
                 *s.applied_torque,
                 *s.true_slip,
                 *s.suspension,
+                *m.wheel_speeds,
+                *m.accel,
+                m.yaw_rate,
+                m.steering_angle,
+                *((0.0, 0.0, 0.0) if ground is None else (ground[0], ground[1], 1.0)),
+                *estimate,
             ]
         )
         if len(self._pending) >= _BLOCK:

@@ -45,6 +45,7 @@ from .node_params import declare_config
 # the plant is still publishing what only the recorder reads.
 PLANT_TOPICS = tuple(c.BY_NAME[name] for name in SENSE.outputs) + (
     c.CLOCK_TOPIC,
+    c.TWIST_TOPIC,
     c.POSE_TOPIC,
     c.ACCEL_TOPIC,
     c.PLANT_DIAGNOSTICS,

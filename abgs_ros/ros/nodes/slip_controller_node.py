@@ -1,8 +1,10 @@
 """slip_controller: the four wheel-slip PIDs (and the mode's pass-through) as a node.
 
-The slip stage of the lockstep schedule (sim/schedule.py): per step it reads
-wheel_speeds, vehicle/twist and driver/brake_request, and publishes brake_torque,
-wheel_slip and diagnostics/slip_target.
+The slip stage of the lockstep schedule (sim/schedule.py): per step it reads what the
+sensors measure (wheel_speeds, imu, sensors/ground_velocity, driver/steering_angle)
+and driver/brake_request, estimates the velocity, and publishes brake_torque,
+wheel_slip, diagnostics/slip_target and estimate/velocity.  It never reads the
+ground truth.
 """
 
 from __future__ import annotations

@@ -1,10 +1,10 @@
 """steering_controller: the yaw-rate / course steering correction as a node.
 
 The steering stage of the lockstep schedule (sim/schedule.py): per step k it reads
-vehicle/twist and driver/steering_angle of step k and the slip controller's
-wheel_slip and brake_torque of step k - 1 (so both controllers compute in parallel;
-if the slip controller goes silent, its last values stand in), and publishes
-steering_correction.
+imu, sensors/ground_velocity and driver/steering_angle of step k and the slip
+controller's estimate/velocity, wheel_slip and brake_torque of step k - 1 (so both
+controllers compute in parallel; if the slip controller goes silent, its last values
+stand in), and publishes steering_correction.  It never reads the ground truth.
 """
 
 from __future__ import annotations

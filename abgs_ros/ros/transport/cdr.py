@@ -14,6 +14,10 @@ Layouts (offsets from the end of the 4-byte encapsulation header)::
     Header             Time stamp, string frame_id
     Twist/Accel        Header, [pad to 8], f64 * 6
     Pose               Header, [pad to 8], f64 * 7 (position xyz, orientation xyzw)
+    TwistWithCovariance  Header, [pad to 8], f64 * 42 (twist, 6 x 6 covariance)
+    Imu                Header, [pad to 8], f64 * 37 (orientation xyzw, its 3 x 3
+                       covariance, angular velocity, covariance, linear acceleration,
+                       covariance)
     Clock              Time clock
 """
 
@@ -138,6 +142,43 @@ def encode_twist(stamp_ns: int, frame_id: str, linear, angular) -> bytes:
 
 def encode_pose(stamp_ns: int, frame_id: str, position, orientation) -> bytes:
     return _stamped(stamp_ns, frame_id, (*position, *orientation))
+
+
+#: sensor_msgs/Imu without an orientation estimate (REP 145: covariance[0] = -1) and
+#: covariances unknown (zeros)
+_IMU_ORIENTATION = (0.0, 0.0, 0.0, 1.0, -1.0) + (0.0,) * 8
+_NINE_ZEROS = (0.0,) * 9
+IMU_VALUES = 37
+
+
+def encode_imu(stamp_ns: int, frame_id: str, angular_velocity, linear_acceleration) -> bytes:
+    """sensor_msgs/Imu with angular velocity and linear acceleration (x, y, z) only."""
+    return _stamped(
+        stamp_ns,
+        frame_id,
+        (
+            *_IMU_ORIENTATION,
+            *angular_velocity,
+            *_NINE_ZEROS,
+            *linear_acceleration,
+            *_NINE_ZEROS,
+        ),
+    )
+
+
+TWIST_COVARIANCE_VALUES = 42
+#: a TwistWithCovariance whose covariance[0] is -1 holds no measurement (the sensor is
+#: not fitted), as sensor_msgs/Imu marks a missing orientation
+_NO_TWIST = (0.0,) * 6 + (-1.0,) + (0.0,) * 35
+_EXACT_COVARIANCE = (0.0,) * 36
+
+
+def encode_twist_covariance(stamp_ns: int, frame_id: str, linear) -> bytes:
+    """geometry_msgs/TwistWithCovarianceStamped of a velocity (``linear`` None: no
+    measurement, covariance[0] = -1)."""
+    if linear is None:
+        return _stamped(stamp_ns, frame_id, _NO_TWIST)
+    return _stamped(stamp_ns, frame_id, (*linear, 0.0, 0.0, 0.0, *_EXACT_COVARIANCE))
 
 
 def decode_stamped(data: bytes, count: int) -> tuple[int, list[float]]:

@@ -19,6 +19,8 @@ TWIST = "geometry_msgs/msg/TwistStamped"
 POSE = "geometry_msgs/msg/PoseStamped"
 ACCEL = "geometry_msgs/msg/AccelStamped"
 STRING = "std_msgs/msg/String"
+IMU = "sensor_msgs/msg/Imu"
+TWIST_COVARIANCE = "geometry_msgs/msg/TwistWithCovarianceStamped"
 
 
 @dataclass(frozen=True)
@@ -27,19 +29,25 @@ class Topic:
     type_name: str
     publisher: str  # node that publishes it
     per_step: bool = True  # one message per control step
+    #: the simulation's truth (state, true slip, loads): for the recorder and the
+    #: metrics, never for a controller (a real car has no such signal)
+    ground_truth: bool = False
 
 
 CLOCK_TOPIC = Topic("/clock", CLOCK, "plant")
 WHEEL_SPEEDS = Topic(sched.WHEEL_SPEEDS, ARRAY, "plant")
-TWIST_TOPIC = Topic(sched.TWIST, TWIST, "plant")
-POSE_TOPIC = Topic("vehicle/pose", POSE, "plant")
-ACCEL_TOPIC = Topic("vehicle/accel", ACCEL, "plant")
+IMU_TOPIC = Topic(sched.IMU, IMU, "plant")
+GROUND_VELOCITY = Topic(sched.GROUND_VELOCITY, TWIST_COVARIANCE, "plant")
+TWIST_TOPIC = Topic("vehicle/twist", TWIST, "plant", ground_truth=True)
+POSE_TOPIC = Topic("vehicle/pose", POSE, "plant", ground_truth=True)
+ACCEL_TOPIC = Topic("vehicle/accel", ACCEL, "plant", ground_truth=True)
 BRAKE_REQUEST = Topic(sched.BRAKE_REQUEST, ARRAY, "plant")
 STEERING_ANGLE = Topic(sched.STEERING_ANGLE, FLOAT64, "plant")
-PLANT_DIAGNOSTICS = Topic("diagnostics/plant", ARRAY, "plant")
+PLANT_DIAGNOSTICS = Topic("diagnostics/plant", ARRAY, "plant", ground_truth=True)
 WHEEL_SLIP = Topic(sched.WHEEL_SLIP, ARRAY, "slip_controller")
 BRAKE_TORQUE = Topic(sched.BRAKE_TORQUE, ARRAY, "slip_controller")
 SLIP_TARGET = Topic(sched.SLIP_TARGET, ARRAY, "slip_controller")
+ESTIMATE = Topic(sched.ESTIMATE, ARRAY, "slip_controller")  # v_x, v_y (m/s), r (rad/s)
 STEERING_CORRECTION = Topic(sched.STEERING_CORRECTION, FLOAT64, "steering_controller")
 EVENTS = Topic("diagnostics/events", STRING, "plant", per_step=False)
 RUN_STATUS = Topic("diagnostics/run_status", STRING, "plant", per_step=False)
@@ -50,6 +58,8 @@ RUN_CONFIG = Topic("diagnostics/run_config", STRING, "plant", per_step=False)
 STEP_TOPICS = (
     CLOCK_TOPIC,
     WHEEL_SPEEDS,
+    IMU_TOPIC,
+    GROUND_VELOCITY,
     TWIST_TOPIC,
     POSE_TOPIC,
     ACCEL_TOPIC,
@@ -59,19 +69,24 @@ STEP_TOPICS = (
     WHEEL_SLIP,
     BRAKE_TORQUE,
     SLIP_TARGET,
+    ESTIMATE,
     STEERING_CORRECTION,
 )
 ALL_TOPICS = STEP_TOPICS + (EVENTS, RUN_STATUS, RUN_CONFIG)
 BY_NAME = {t.name: t for t in ALL_TOPICS}
 
 #: diagnostics/plant layout: yaw (exact; a quaternion does not round-trip a float64), F_z x4,
-#: applied brake torque x4, true slip x4, half-car state x8
+#: applied brake torque x4, true slip x4, half-car state x8, true wheel spins x4 and the
+#: driver's true road-wheel angle (wheel_speeds and driver/steering_angle carry what the
+#: sensors read)
 PLANT_DIAGNOSTICS_LAYOUT = (
     ("yaw_rad", 1),
     ("normal_load_n", 4),
     ("applied_torque_nm", 4),
     ("true_slip", 4),
     ("suspension", 8),
+    ("wheel_speed_rps", 4),
+    ("steering_angle_rad", 1),
 )
 PLANT_DIAGNOSTICS_SIZE = sum(n for _, n in PLANT_DIAGNOSTICS_LAYOUT)
 
@@ -86,6 +101,8 @@ CONSUMERS = {
 #: Who publishes each of the schedule's topics
 PRODUCERS = {o: stage.node for stage in sched.STAGES for o in stage.outputs}
 assert all(BY_NAME[name].publisher == node for name, node in PRODUCERS.items())
+#: the schedule keeps the truth from the controllers (test/test_layout.py checks the nodes)
+assert not any(BY_NAME[name].ground_truth for name in CONSUMERS)
 
 
 #: what the plant logs when step 0 begins (the launcher reads it: from then on a
