@@ -253,9 +253,7 @@ def test_killed_slip_controller_falls_back(config, tmp_path):
     assert fallbacks[0]["fallback"] == "driver request" and fallbacks[0]["time_s"] >= 1.0
     steps = graph["steps"]
     plant_topics = [
-        n
-        for n in STEP_NAMES
-        if n not in ("/wheel_slip", "/brake_torque", "/diagnostics/slip_target")
+        "/" + t.name.lstrip("/") for t in STEP_TOPICS if t.publisher != "slip_controller"
     ]
     for name in plant_topics:
         assert graph["messages"][name] == steps

@@ -115,7 +115,7 @@ def test_graph_run_stops_cleanly(spawn, ros_domain, tmp_path, layout, name, sign
     )
     # the run is under way once the bag holds a few seconds of steps
     wait_for(
-        lambda: any(f.stat().st_size > 200_000 for f in out.glob("*.mcap")), 90, "the bag to grow"
+        lambda: any(f.stat().st_size > 600_000 for f in out.glob("*.mcap")), 90, "the bag to grow"
     )
     assert len(descendants(proc.pid)) >= LAYOUT_PROCESSES[layout]
     lines = stop_and_check(proc, signals, status)
