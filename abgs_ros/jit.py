@@ -15,6 +15,7 @@ Set ``NUMBA_CACHE_DIR`` to choose the directory yourself.
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 from pathlib import Path
 
@@ -70,7 +71,32 @@ except ImportError:  # pragma: no cover - exercised with ABGS_NO_JIT=1
     njit = _interpreted
     JIT = False
 
-__all__ = ["JIT", "KERNEL_SOURCES", "njit"]
+
+
+def _c_hypot():
+    """The C library's hypot, which numba's compiled ``math.hypot`` is: CPython's own
+    ``math.hypot`` (3.10 on) rounds differently in about 0.5 % of cases, so kernels run
+    interpreted would drift an ulp from compiled ones wherever a lateral slip or
+    velocity is not 0.  CPython's when there is no C library to load."""
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("m")
+    try:
+        function = ctypes.CDLL(name).hypot if name else None
+    except OSError:
+        function = None
+    if function is None:
+        return math.hypot
+    function.restype = ctypes.c_double
+    function.argtypes = [ctypes.c_double, ctypes.c_double]
+    return function
+
+
+#: the kernels' hypot: ``math.hypot`` compiled, the same C function interpreted
+hypot = math.hypot if JIT else _c_hypot()
+
+__all__ = ["JIT", "KERNEL_SOURCES", "hypot", "njit"]
 
 
 def cache_is_warm() -> bool:

@@ -7,13 +7,26 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from abgs_ros import jit
 from abgs_ros.model.params import load_config
 from abgs_ros.sim.engine import run_inprocess
 
+CASES = [
+    ("straight_dry", "abs", {}),
+    # in a turn, with noisy sensors and the estimator: lateral slips and velocities are
+    # not 0, so the kernels' hypot must be the C library's interpreted too (jit.hypot)
+    (
+        "brake_in_turn_dry",
+        "integrated",
+        {"sensing.model": "realistic", "scenarios.brake_in_turn_dry.duration_s": 1.5},
+    ),
+]
 
-def test_interpreted_run_equals_the_compiled_one(tmp_path):
+
+@pytest.mark.parametrize("scenario, mode, overrides", CASES, ids=[c[0] for c in CASES])
+def test_interpreted_run_equals_the_compiled_one(tmp_path, scenario, mode, overrides):
     assert jit.JIT, (
         "numba is a requirement (requirements.txt); without it the engine is ~15x slower"
     )
@@ -22,16 +35,21 @@ def test_interpreted_run_equals_the_compiled_one(tmp_path):
         "import json, sys; from abgs_ros import jit; "
         "from abgs_ros.model.params import load_config; "
         "from abgs_ros.sim.engine import run_inprocess; assert not jit.JIT; "
-        "r = run_inprocess(load_config(), 'straight_dry', 'abs'); "
+        "c = load_config(overrides=json.loads(sys.argv[2])); "
+        "r = run_inprocess(c, sys.argv[3], sys.argv[4]); "
         "json.dump(r.series.rows, open(sys.argv[1], 'w'))"
     )
     out = tmp_path / "rows.json"
-    subprocess.run([sys.executable, "-c", script, str(out)], env=env, check=True, timeout=300)
+    subprocess.run(
+        [sys.executable, "-c", script, str(out), json.dumps(overrides), scenario, mode],
+        env=env,
+        check=True,
+        timeout=300,
+    )
     interpreted = np.array(json.loads(out.read_text()))
-    compiled = np.array(run_inprocess(load_config(), "straight_dry", "abs").series.rows)
+    config = load_config(overrides=overrides)
+    compiled = np.array(run_inprocess(config, scenario, mode).series.rows)
     assert interpreted.shape == compiled.shape
-    # straight ahead every transcendental the two share gives the same double; in a turn
-    # CPython's own math.hypot and the C library's (numba) may differ in the last bit
     np.testing.assert_array_equal(interpreted, compiled)
 
 

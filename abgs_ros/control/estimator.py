@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..jit import njit
+from ..jit import hypot, njit
 from ..model.actuator import actuator_step
 from ..model.params import Config
 from ..model.tyre import curve_mu, curve_peak
@@ -225,7 +225,7 @@ def _add_samples(
         e = 0.0
         if use:
             sx = min(slip, 1.0)
-            s = math.hypot(sx, lateral)
+            s = hypot(sx, lateral)
             sc = min(s, 1.0)
             share = sx / s
             if has_fit[i] and weight[i] >= min_weight:

@@ -243,7 +243,8 @@ def _target(c, w, curves, row, i, speed, refresh):
     if c[C_INTEGRATED] == 0.0 or c[C_LATERAL_REDUCTION] <= 0.0:
         return peak
     sy = w[W_LATERAL_SLIP, i]
-    circle = math.sqrt(max(peak * peak - sy * sy, (c[C_LATERAL_FLOOR] * peak) ** 2))
+    floor = c[C_LATERAL_FLOOR] * peak  # squared as a product: x ** 2 may differ interpreted
+    circle = math.sqrt(max(peak * peak - sy * sy, floor * floor))
     return peak + c[C_LATERAL_REDUCTION] * (circle - peak)
 
 

@@ -125,7 +125,9 @@ def delayed_ultimate(b, a, tau, h, delay_s):
             hi = mid
     theta = 0.5 * (lo + hi)
     s, co = math.sin(theta), math.cos(theta)
-    # sqrt, not hypot: CPython's hypot rounds differently from numba's (ABGS_NO_JIT runs)
-    num = (n1 * co + n0) ** 2 + (n1 * s) ** 2
-    gain = math.sqrt(num / (((co - alpha) ** 2 + s * s) * ((co - beta) ** 2 + s * s)))
+    # products, not ** 2: CPython's float power goes through the C library's pow, which
+    # can differ from x * x (what numba compiles x ** 2 to) in the last bit
+    real, imag = n1 * co + n0, n1 * s
+    da, db = co - alpha, co - beta
+    gain = math.sqrt((real * real + imag * imag) / ((da * da + s * s) * (db * db + s * s)))
     return 1.0 / gain, 2.0 * math.pi * h / theta

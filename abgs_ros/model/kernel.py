@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from ..jit import njit
+from ..jit import hypot, njit
 from .layout import Slots
 
 WHEELS = 4  # FL, FR, RL, RR: the order of every per-wheel block
@@ -183,7 +183,7 @@ def derivative(y, command, steer_rad, p, road, dy, forces):
             road[k + S_C4],
         )
         fz = fz_all[i]
-        v_w = math.hypot(vwx, vwy)
+        v_w = hypot(vwx, vwy)
         denominator = v_w if v_w > v_eps else v_eps
         s_x = (vwx - omega * rw) / denominator
         if linear:
@@ -222,7 +222,7 @@ def derivative(y, command, steer_rad, p, road, dy, forces):
                 if f_d < MIN_FRICTION_FACTOR:
                     f_d = MIN_FRICTION_FACTOR
                 s_y = s_y * ((pky2_sq + 1.0) / (pky2_sq + ratio * ratio)) / f_d
-            s = math.hypot(s_x, s_y)
+            s = hypot(s_x, s_y)
             # mu(s, v_w) / s, Eq. 26, with its finite limit at s = 0
             if s < 1e-9:
                 gain = scale * (c1 * c2 - c3) * fz
@@ -359,7 +359,7 @@ def _relaxed_eigenvalue(y, p, road):
     fz_max = loads.max()
     slope = road[R_MAX_SLOPE]
     reach = max(p[P_LF], p[P_LR])
-    d = math.hypot(abs(y[VX]) + abs(y[R]) * 0.5 * p[P_TW], abs(y[VY]) + abs(y[R]) * reach)
+    d = hypot(abs(y[VX]) + abs(y[R]) * 0.5 * p[P_TW], abs(y[VY]) + abs(y[R]) * reach)
     if d < p[P_VEPS]:
         d = p[P_VEPS]
     fastest = 0.0
@@ -434,7 +434,7 @@ def true_slip(y, steer_rad, p, out):
             d = steer_rad + y[DELTA_C]
         vwx = u * math.cos(d) + w * math.sin(d)
         vwy = w * math.cos(d) - u * math.sin(d)
-        v_w = math.hypot(vwx, vwy)
+        v_w = hypot(vwx, vwy)
         out[i] = (vwx - max(y[OMEGA + i], 0.0) * p[P_RW]) / max(v_w, p[P_VEPS])
 
 
@@ -450,7 +450,7 @@ def instant_slips(y, steer_rad, p, out):
             d = steer_rad + y[DELTA_C] if p[P_COMPLIANCE] != 0.0 else steer_rad
         vwx = u * math.cos(d) + w * math.sin(d)
         vwy = w * math.cos(d) - u * math.sin(d)
-        denominator = max(math.hypot(vwx, vwy), p[P_VEPS])
+        denominator = max(hypot(vwx, vwy), p[P_VEPS])
         out[i, 0] = (vwx - max(y[OMEGA + i], 0.0) * p[P_RW]) / denominator
         out[i, 1] = vwy / denominator
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..jit import njit
+from ..jit import hypot, njit
 from .params import SurfaceParams
 
 
@@ -102,7 +102,7 @@ def curve_peak(c1, c2, c3, c4, speed_mps, guess):
 def combined_fx(c1, c2, c3, c4, sx, sy, speed_mps):
     """Longitudinal force coefficient F_x / F_z at slip (sx, sy) on a curve (combined slip:
     mu(s, v) s_x / s at the resultant slip s, full slide beyond s = 1)."""
-    s = math.hypot(sx, sy)
+    s = hypot(sx, sy)
     if s <= 1e-9:
         return 0.0
     return curve_mu(c1, c2, c3, c4, s if s < 1.0 else 1.0, speed_mps) * sx / s
