@@ -17,8 +17,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from abgs_ros.exit_status import BAD_INPUT  # noqa: E402
 from abgs_ros.io.figures_circular import fig_circular_test  # noqa: E402
-from abgs_ros.model.params import default_config_files, load_config, parse_override  # noqa: E402
+from abgs_ros.model.params import (  # noqa: E402
+    ConfigError,
+    default_config_files,
+    load_config,
+    parse_override,
+)
 from abgs_ros.sim import circular  # noqa: E402
 
 
@@ -30,8 +36,20 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "figures" / "circular_test.png")
     args = parser.parse_args()
-    overrides = dict(parse_override(text) for text in args.set)
-    config = load_config(default_config_files() + args.config, overrides)
+    try:
+        overrides = dict(parse_override(text) for text in args.set)
+        config = load_config(default_config_files() + args.config, overrides)
+    except ConfigError as exc:
+        sys.exit(f"circular_test: error: {exc}")
+    if args.surface not in config.surfaces:
+        print(
+            f"circular_test: error: --surface: unknown surface {args.surface!r}; allowed: "
+            + ", ".join(sorted(config.surfaces)),
+            file=sys.stderr,
+        )
+        sys.exit(BAD_INPUT)
+    if not 0.0 < args.radius < 10_000.0:
+        parser.error(f"--radius: {args.radius:g} m; allowed: (0, 10000) m")
     result = circular.circular_test(config, args.surface, args.radius)
     header = ("V m/s", "a_y m/s^2", "delta deg", "delta_sw deg", "r rad/s", "beta deg")
     print("  ".join(f"{h:>12s}" for h in header))
