@@ -72,7 +72,6 @@ except ImportError:  # pragma: no cover - exercised with ABGS_NO_JIT=1
     JIT = False
 
 
-
 def _c_hypot():
     """The C library's hypot, which numba's compiled ``math.hypot`` is: CPython's own
     ``math.hypot`` (3.10 on) rounds differently in about 0.5 % of cases, so kernels run

@@ -81,6 +81,12 @@
       max_correction_rad: 0.25
       max_rate_radps: 2.0
       assumed_mu: 0.9
+      # no ground-speed sensor: the IMU's yaw rate and the v_y integrated from it are
+      # ~6 ms old (low-pass, hold, a step), too late for this loop; a single-track model
+      # driven by the commands predicts what changed since (see control/steering.py)
+      delay_compensation: true
+      rear_cornering_stiffness_npr: 60000.0   # per tyre, the model's
+      relaxation_length_m: 0.5      # the model's tyre lag sigma_y / v
     # reference-speed estimator (control/speed_estimator.py): the velocity from the
     # wheel speeds and the IMU when no ground-speed sensor is fitted
     speed_estimator:
@@ -117,4 +123,8 @@
       lateral_braking_time_constant_s: 20.0
       # C_r / F_zr: a Burckhardt curve's k_y mu(s) / s at about 2 deg (12 dry to 27 wet)
       rear_cornering_stiffness_per_load: 14.0
+      # 12 dry to 27 wet is +-40 %: in a turn the steady state is that much less sure and a
+      # change of r must not read as an accelerometer bias; 0 (off) for now: 0.4 helps
+      # brake_in_turn but costs straight_wet_mu04 in mode abs (seed 3: 0.977 -> 0.907)
+      rear_stiffness_spread: 0.0
       min_speed_mps: 1.0

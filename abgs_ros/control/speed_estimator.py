@@ -71,7 +71,7 @@ E_IMU_DELAY = _slots.one()  # tau_d
 E_STILL_ACCEL, E_STILL_TIME = _slots.take(2)  # standstill: |a_x| bound, time (s)
 E_Q_LATERAL, E_R_LATERAL = _slots.take(2)  # v_y filter, as the v_x one's
 E_LATERAL_BRAKING_RATE, E_LR, E_LATERAL_GAIN = _slots.take(3)  # 1/tau, l_r, 1/(kappa_r g)
-E_MIN_SPEED = _slots.one()
+E_MIN_SPEED, E_STIFFNESS_SPREAD = _slots.take(2)  # m/s; relative spread of kappa_r
 CONFIG = _slots.layout("E_")
 
 # state vector s
@@ -174,7 +174,9 @@ def _lateral(c, s, ay, r, speed, free):
     s[Z_VY] += h * (ay - s[Z_BIAS_AY] - r * speed)
     _predict(s, Z_COV_Y, c[E_Q_LATERAL], c[E_Q_BIAS], h)
     if free:
-        _update(s, Z_VY, Z_BIAS_AY, Z_COV_Y, model - s[Z_VY], c[E_R_LATERAL], c[E_MAX_BIAS])
+        spread = c[E_STIFFNESS_SPREAD] * r * c[E_LATERAL_GAIN] * speed * speed
+        noise = c[E_R_LATERAL] + spread * spread
+        _update(s, Z_VY, Z_BIAS_AY, Z_COV_Y, model - s[Z_VY], noise, c[E_MAX_BIAS])
     else:
         s[Z_VY] += h * c[E_LATERAL_BRAKING_RATE] * (model - s[Z_VY])
 
@@ -305,6 +307,7 @@ class SpeedEstimator:
                 "LR": v.cg_to_rear_axle_m,
                 "LATERAL_GAIN": 1.0 / (p.rear_cornering_stiffness_per_load * v.gravity_mps2),
                 "MIN_SPEED": p.min_speed_mps,
+                "STIFFNESS_SPREAD": p.rear_stiffness_spread,
             }
         )
         self.state = np.zeros(STATE.size)

@@ -33,16 +33,77 @@ free-rolling ``front_cornering_stiffness_npr`` per tyre.  So
 delta_ff = -M_b / (L C_f),  C_f = sum over the front tyres of
 min(C_0, k_y T_i / (r_w max(lambda_i, lambda_min))), scaled by ``feedforward_gain``.
 The correction is the PID plus the feed-forward, limited in size and rate.
+
+Without a ground-speed sensor the loop sees the car late: the gyro's yaw rate and the
+v_y the estimator integrates from the accelerometer pass the IMU's low-pass (3.2 ms at
+50 Hz) and hold (2 ms on average at 200 Hz), and the estimate is the step before's:
+about 6 ms in all.  At high frequency the steering acts on the yaw rate through the
+front tyres' yaw moment, l_f C_f / I_z = 65 rad/s^2 per rad, and on the sideslip through
+their side force, C_f / (m v) = 3.2 /s at 25 m/s: with K_p = 2 and K_i w = 25 the loop
+crosses over at some 100 rad/s, behind the tyres' relaxation lag (sigma / v = 20 ms),
+so 3 ms of delay already make it ring at about 10 Hz, which the rate limit turns into a
+growing oscillation.  :class:`DelayCompensator` (a Smith predictor) gives the loop what
+the car does now: a single-track model driven by the commands it knows (steering angle,
+braking yaw moment) adds what its own yaw rate and v_y changed over the sensors' delay;
+the model's errors enter only through those few milliseconds' change.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Sequence
 
 from ..model.params import Config
 from .modes import Mode
 from .pid import PID
+
+
+class DelayCompensator:
+    """The yaw rate and v_y now, from the estimate of the IMU's delayed readings.
+
+    The model (states v_y, r and the axles' relaxed slip angles) runs on the road-wheel
+    angle (the sensed driver angle plus the correction) and the braking yaw moment; a
+    copy of its outputs goes through what the readings go through (the IMU's low-pass,
+    then the hold's mean age plus the one step of the estimate), and the difference
+    between the model and that copy is what the readings have not seen yet."""
+
+    def __init__(self, config: Config):
+        v, p, s = config.vehicle, config.steering, config.sensing
+        self.h = config.sim.control_period_s
+        self.mass, self.inertia = v.mass_kg, v.yaw_inertia_kgm2
+        self.lf, self.lr = v.cg_to_front_axle_m, v.cg_to_rear_axle_m
+        self.rear_stiffness = 2.0 * p.rear_cornering_stiffness_npr
+        self.relaxation_m = p.relaxation_length_m
+        self.min_speed = p.min_speed_mps
+        bandwidth = s.imu_bandwidth_hz
+        self.alpha = 1.0 - math.exp(-2.0 * math.pi * bandwidth * self.h) if bandwidth else 1.0
+        hold_steps = max(1, round(1.0 / (s.imu_rate_hz * self.h)))
+        self.delay = 1 + round((hold_steps - 1) / 2)
+        self.vy = self.r = self.alpha_f = self.alpha_r = 0.0
+        self.seen_vy = self.seen_r = 0.0  # the model's outputs through the IMU's low-pass
+        self.history: deque[tuple[float, float]] = deque(maxlen=self.delay + 1)
+
+    def predict(self, vy_est: float, r_est: float) -> tuple[float, float]:
+        """(v_y, r) now: the estimate plus what the model did since the readings."""
+        self.seen_vy += self.alpha * (self.vy - self.seen_vy)
+        self.seen_r += self.alpha * (self.r - self.seen_r)
+        self.history.append((self.seen_vy, self.seen_r))
+        old_vy, old_r = self.history[0]
+        return vy_est + self.vy - old_vy, r_est + self.r - old_r
+
+    def advance(self, vx: float, delta: float, moment: float, front_stiffness: float) -> None:
+        """One period of the linear single-track model with first-order tyre lag
+        (sigma d alpha'/dt = v (alpha - alpha'), as the plant's tyres)."""
+        h, v = self.h, max(vx, self.min_speed)
+        slip_f = delta - (self.vy + self.lf * self.r) / v
+        slip_r = -(self.vy - self.lr * self.r) / v
+        lag = min(h * v / self.relaxation_m, 1.0) if self.relaxation_m > 0.0 else 1.0
+        self.alpha_f += lag * (slip_f - self.alpha_f)
+        self.alpha_r += lag * (slip_r - self.alpha_r)
+        front, rear = front_stiffness * self.alpha_f, self.rear_stiffness * self.alpha_r
+        self.vy += h * ((front + rear) / self.mass - self.r * vx)
+        self.r += h * (self.lf * front - self.lr * rear + moment) / self.inertia
 
 
 class SteeringController:
@@ -64,6 +125,9 @@ class SteeringController:
         self.feedforward_rad = 0.0
         self.front_stiffness_npr = 2.0 * p.front_cornering_stiffness_npr
         self.initial_sideslip_rad: float | None = None
+        self.compensator: DelayCompensator | None = None
+        if p.delay_compensation and config.sensing.model == "realistic":
+            self.compensator = DelayCompensator(config)
 
     def reference_yaw_rate(self, speed_mps: float, driver_angle_rad: float) -> float:
         v = max(speed_mps, 0.1)
@@ -104,6 +168,9 @@ class SteeringController:
             # the estimator's yaw rate: the gyro's less the bias it calibrated (a raw
             # gyro's bias integrates into a heading error the course hold would steer out)
             vx, vy, yaw_rate = estimate[0], estimate[1], estimate[2]
+        compensator = self.compensator if ground_velocity is None else None
+        if compensator is not None and self.mode.steer and vx >= self.params.min_speed_mps:
+            vy, yaw_rate = compensator.predict(vy, yaw_rate)
         self.yaw_rate_reference = self.reference_yaw_rate(vx, driver_angle_rad)
         if not self.mode.steer or vx < self.params.min_speed_mps:
             self.correction_rad = 0.0
@@ -135,4 +202,7 @@ class SteeringController:
             self.yaw_integral_rad += error * self.period_s  # conditional integration
         step_limit = p.max_rate_radps * self.period_s
         self.correction_rad += min(max(wanted - self.correction_rad, -step_limit), step_limit)
+        if compensator is not None:
+            delta = driver_angle_rad + self.correction_rad
+            compensator.advance(vx, delta, moment, self.front_stiffness_npr)
         return self.correction_rad

@@ -350,6 +350,26 @@ STEERING_SPECS: tuple[ParamSpec, ...] = (
     positive(
         "steering.assumed_mu", "-", "friction used to bound the yaw-rate reference mu g / v", 2.0
     ),
+    ParamSpec(
+        "steering.delay_compensation",
+        "bool",
+        "",
+        "no ground-speed sensor: predict the yaw rate and v_y over the IMU's delay with a "
+        "single-track model of the commands",
+    ),
+    positive(
+        "steering.rear_cornering_stiffness_npr",
+        "N/rad",
+        "cornering stiffness per rear tyre of the delay compensation's model",
+        1e7,
+    ),
+    real(
+        "steering.relaxation_length_m",
+        "m",
+        "lateral relaxation length of the delay compensation's model (0: none)",
+        0.0,
+        5.0,
+    ),
 )
 
 #: every fixed controller key

@@ -152,6 +152,14 @@ ESTIMATOR_SPECS: tuple[ParamSpec, ...] = (
         100.0,
     ),
     real(
+        "speed_estimator.rear_stiffness_spread",
+        "-",
+        "v_y: relative uncertainty of C_r / F_zr (the surface, the load): the steady state's "
+        "error grows with it and with r v^2",
+        0.0,
+        10.0,
+    ),
+    real(
         "speed_estimator.min_speed_mps",
         "m/s",
         "below this estimated speed v_y is not integrated, and the rear wheels do not "

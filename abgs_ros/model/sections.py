@@ -172,6 +172,9 @@ class SteeringControl:
     max_correction_rad: float
     max_rate_radps: float
     assumed_mu: float
+    delay_compensation: bool
+    rear_cornering_stiffness_npr: float
+    relaxation_length_m: float
 
 
 @dataclass(frozen=True)
@@ -223,6 +226,7 @@ class SpeedEstimation:
     lateral_model_noise_mps: float
     lateral_braking_time_constant_s: float
     rear_cornering_stiffness_per_load: float
+    rear_stiffness_spread: float
     min_speed_mps: float
 
 
