@@ -31,11 +31,10 @@ def header(ctx: Context) -> list[str]:
         f"{len(RUNS)} in-process runs with the default configuration (`config/*.yaml`) and "
         "ideal sensing (`sensing.model: ideal`, parameters_sha256 "
         f"`{sha}…`): the paper assumes perfect sensors, so every row compared with the paper "
-        "uses them. The last table repeats every run with the default, realistic sensing "
-        "(tone wheels, a noisy IMU, the speed estimator; docs/model.md section 11) beside "
-        "it. Do not edit by hand: every number below comes from those runs, from the "
-        "configuration or from the paper's text, and the command rewrites this file and "
-        "`docs/figures/`.",
+        "uses them. The last table repeats every run with realistic sensing (tone wheels, "
+        "a noisy IMU, the speed estimator; docs/model.md section 11) beside it. Do not "
+        "edit by hand: every number below comes from those runs, from the configuration "
+        "or from the paper's text, and the command rewrites this file and `docs/figures/`.",
         "",
         "Paper: *An Antilock Braking-Guided Steering Mathematical Modelling with Integrated "
         "Automatic Control in Vehicles and Its Evaluation* (IJIE 17(5), 2025). Where our "
@@ -192,7 +191,7 @@ def every_run(ctx: Context) -> list[str]:
     lines = [
         "## Every run",
         "",
-        "Ideal sensing (what the paper assumes) beside realistic sensing (the default): "
+        "Ideal sensing (the default, what the paper assumes) beside realistic sensing: "
         "stop, efficiency, path deviation and heading change, and the speed estimator's "
         "RMS error while braking above 5 m/s.",
         "",
@@ -221,7 +220,8 @@ def every_run(ctx: Context) -> list[str]:
     lines += [
         "",
         "To look at any of these runs in full: `abgs run --scenario NAME --mode MODE --out DIR` "
-        "(add `--set sensing.model=ideal` for the ideal rows) and then `abgs report DIR` (or `"
+        "(add `--set sensing.model=realistic` for the realistic rows) and then "
+        "`abgs report DIR` (or `"
         + COMMAND
         + " --keep-runs DIR`, which keeps every run's metrics.json and timeseries.csv).",
     ]

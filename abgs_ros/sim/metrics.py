@@ -242,7 +242,7 @@ def _estimate_metrics(a: dict, speed: np.ndarray, onset: int) -> dict:
             speed_estimate_max_error_mps=None,
             speed_estimate_rms_error_pct=None,
         )
-    relative = error / a["vx_mps"][onset:][window]
+    relative = error / speed[onset:][window]  # the speed, not v_x: a car may slide sideways
     return dict(
         speed_estimate_rms_error_mps=float(np.sqrt(np.mean(error**2))),
         speed_estimate_max_error_mps=float(np.max(np.abs(error))),
