@@ -28,6 +28,7 @@ from ..transport.handshake import (
     check_inputs,
     check_no_twin,
     check_outputs_alone,
+    json_string,
 )
 from ..transport.lockstep import (
     Inbox,
@@ -114,15 +115,9 @@ class Plant:
         self._step_wall_s: list[float] = []
 
     def _string(self, payload: dict) -> bytes:
-        """A std_msgs/String of ``payload`` as JSON, serialized.  The JSON is padded with
-        spaces to a CDR length that is a multiple of 4: a reader in this process gets
-        the bytes padded to that length, one in another process unpadded, and the bag
-        should hold the same bytes whatever the layout."""
-        msg = c.message_class(c.STRING)()
-        text = json.dumps(payload)
-        # header 4 + length 4 + the UTF-8 text + its NUL
-        msg.data = text + " " * (-(9 + len(text.encode())) % 4)
-        return serialize_message(msg)
+        """A std_msgs/String of ``payload`` as JSON (padded: handshake.json_string),
+        serialized."""
+        return serialize_message(json_string(payload))
 
     def event(self, **payload) -> None:
         payload.setdefault("step", self.session.step_index)

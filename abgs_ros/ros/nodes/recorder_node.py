@@ -109,8 +109,10 @@ class Recorder:
         """The run's configuration goes into the bag: a bag says what run it holds."""
         from rclpy.serialization import serialize_message
 
-        msg = c.message_class(c.STRING)()
-        msg.data = json.dumps(self.membership.offer)
+        from ..transport.handshake import json_string
+
+        # padded as the plant pads it, so that a replay of the bag gives the same bytes
+        msg = json_string(self.membership.offer)
         self.writer.write("/" + c.RUN_CONFIG.name, serialize_message(msg), 0)
         self.counts[c.RUN_CONFIG.name] += 1
 

@@ -57,9 +57,15 @@ def where(node) -> str:
     )
 
 
-def _string(payload: dict):
+def json_string(payload: dict):
+    """A std_msgs/String of ``payload`` as JSON, padded with spaces to a CDR length that
+    is a multiple of 4: a reader in the publisher's process gets the bytes padded to that
+    length, one in another process unpadded, and a bag (and its replay) should hold the
+    same bytes whatever the layout."""
     msg = c.message_class(c.STRING)()
-    msg.data = json.dumps(payload)
+    text = json.dumps(payload)
+    # header 4 + length 4 + the UTF-8 text + its NUL
+    msg.data = text + " " * (-(9 + len(text.encode())) % 4)
     return msg
 
 
@@ -120,7 +126,7 @@ class ReadyBoard:
         payload = {"node": self.node.get_name(), "run_id": run_id, "ready": error is None}
         if error is not None:
             payload["error"] = error
-        self.publisher.publish(_string(payload))
+        self.publisher.publish(json_string(payload))
 
     def refuse(self, run_id: str, error: str) -> None:
         """Say why, and make sure the plant heard it before this node leaves."""
@@ -173,7 +179,7 @@ class RunOffer:
         self.node = node
 
     def publish(self) -> None:
-        self.publisher.publish(_string(self.payload))
+        self.publisher.publish(json_string(self.payload))
 
     def answers(self) -> set[str]:
         """Nodes ready for this run; RunFailed as soon as one refused it."""
