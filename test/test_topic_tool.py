@@ -139,8 +139,11 @@ def test_echo_unknown_topic_exits_2_with_one_line(spawn, ros_domain):
     )
     assert rc == 2
     assert out == ""
-    assert len(err.strip().splitlines()) == 1
-    assert "/abgs_test/nothing" in err
+    # ours is one line; Fast DDS may log its own shared-memory transport errors (a port
+    # segment a killed process of an earlier test left behind) before it falls back to UDP
+    ours = [line for line in err.strip().splitlines() if "RTPS_TRANSPORT_SHM" not in line]
+    assert len(ours) == 1, err
+    assert "/abgs_test/nothing" in ours[0]
 
 
 def test_echo_ctrl_c_exits_0(spawn, ros_domain, publisher):
