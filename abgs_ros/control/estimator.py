@@ -99,7 +99,7 @@ class CurveFits:
         # over estimator_reset_filter_s; the exact readings test each sample (decay 0)
         self.reset_decay = (
             math.exp(-config.sim.control_period_s / p.estimator_reset_filter_s)
-            if config.sensing.model == "realistic" and p.estimator_reset_filter_s > 0.0
+            if config.sensing.realistic and p.estimator_reset_filter_s > 0.0
             else 0.0
         )
         self.wheels = wheels

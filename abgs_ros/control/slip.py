@@ -102,7 +102,7 @@ def activation_speed(config: Config) -> float:
     less than SPEED_FLOOR_MARGIN times their speed floor r_w theta_t / timeout."""
     v_on = config.slip.activation_speed_mps
     s = config.sensing
-    if s.model != "realistic":
+    if not s.realistic:
         return v_on
     floor = config.vehicle.wheel_radius_m * 2.0 * math.pi / s.tone_wheel_teeth
     return max(v_on, SPEED_FLOOR_MARGIN * floor / s.tone_wheel_timeout_s)
@@ -112,6 +112,7 @@ def controller_parameters(config: Config, mode: Mode, fits: CurveFits) -> dict:
     """The values of the kernel's configuration (:data:`.slip_kernel.CONFIG`) by name."""
     p, v, a = config.slip, config.vehicle, config.actuator
     h = config.sim.control_period_s
+    realistic = config.sensing.realistic
     k_ref = p_ref = 0.0
     if p.gain_reference_speed_mps > 0.0:  # the gain schedule's reference: the tuning bench's loop
         b_ref = v.wheel_radius_m / (v.wheel_inertia_kgm2 * p.gain_reference_speed_mps)
@@ -178,12 +179,12 @@ def controller_parameters(config: Config, mode: Mode, fits: CurveFits) -> dict:
         "FIT_MIN_WEIGHT": fits.min_weight,
         "FIT_LOG_STEP": fits.log_step,
         # tone wheels' delay (realistic sensing only: the exact readings have none)
-        "DELAY_TEETH": p.sensor_delay_teeth if config.sensing.model == "realistic" else 0.0,
+        "DELAY_TEETH": p.sensor_delay_teeth if realistic else 0.0,
         "TOOTH": 2.0 * math.pi / config.sensing.tone_wheel_teeth,
-        "SMOOTH_ACCEL": float(config.sensing.model == "realistic"),
-        "CONFIRM_PEAK": float(config.sensing.model == "realistic"),
-        "IMU_ACCEL": float(config.sensing.model == "realistic"),
-        "FIT_MIN_SPEED": p.estimator_min_speed_mps if config.sensing.model == "realistic" else 0.0,
+        "SMOOTH_ACCEL": float(realistic),
+        "CONFIRM_PEAK": float(realistic),
+        "IMU_ACCEL": float(realistic),
+        "FIT_MIN_SPEED": p.estimator_min_speed_mps if realistic else 0.0,
         "FIT_RESET_DECAY": fits.reset_decay,
         "WHEEL_X": [xi for xi, _ in positions],
         "WHEEL_Y": [yi for _, yi in positions],

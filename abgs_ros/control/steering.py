@@ -126,7 +126,7 @@ class SteeringController:
         self.front_stiffness_npr = 2.0 * p.front_cornering_stiffness_npr
         self.initial_sideslip_rad: float | None = None
         self.compensator: DelayCompensator | None = None
-        if p.delay_compensation and config.sensing.model == "realistic":
+        if p.delay_compensation and config.sensing.realistic:
             self.compensator = DelayCompensator(config)
 
     def reference_yaw_rate(self, speed_mps: float, driver_angle_rad: float) -> float:

@@ -72,7 +72,7 @@ class WheelSpeedFilter:
     """The four wheels' trackers; ``step`` is the identity when no tone wheels are fitted."""
 
     def __init__(self, config: Config):
-        self.active = config.sensing.model == "realistic"
+        self.active = config.sensing.realistic
         self.period_s = config.sim.control_period_s
         self.tooth_rad = 2.0 * math.pi / config.sensing.tone_wheel_teeth
         self.alpha = config.slip.wheel_speed_filter_alpha

@@ -200,6 +200,12 @@ class Sensing:
     steering_resolution_deg: float
     steering_noise_deg: float
 
+    @property
+    def realistic(self) -> bool:
+        """Tone wheels, a noisy IMU and no exact speed: what the controllers' sensor
+        handling (wheel-speed tracker, delay-aware gains, delay compensation) is for."""
+        return self.model == "realistic"
+
 
 @dataclass(frozen=True)
 class SpeedEstimation:
