@@ -142,8 +142,8 @@ def cmd_compare(args) -> int:
         for m in modes
         for model in sensing
     ]
-    for job in jobs:
-        load_config(files, job[1])  # every sensing model's configuration is valid
+    for model in sensing:  # each sensing model's configuration is valid, before any run
+        load_config(files, {**overrides, "sensing.model": model})
     ensure_compiled(lambda text: print(text, file=sys.stderr, flush=True))  # before the workers
     rows = _run_all(jobs, 1 if args.engine == "graph" else max(1, min(args.jobs, len(jobs))))
     table = markdown_table(rows)

@@ -106,10 +106,11 @@ class PlantSession:
         )
         request = self.driver.brake_request(t)
         delta = self.driver.steering_angle_rad
+        omega = [y[OMEGA + i] for i in range(4)]
         if self._measured is None or self._measured[0] != self.step_index:
             measured = self.sensor_suite.measure(
                 t,
-                [y[OMEGA + i] for i in range(4)],
+                omega,
                 (accel[0], accel[1]),
                 y[R],
                 (y[VX], y[VY]),
@@ -119,7 +120,7 @@ class PlantSession:
         sensors = Sensors(
             step=self.step_index,
             time_s=t,
-            wheel_speeds=[y[OMEGA + i] for i in range(4)],
+            wheel_speeds=omega,
             twist=(y[VX], y[VY], y[R]),
             pose=(y[X], y[Y], y[PSI]),
             accel=accel,
