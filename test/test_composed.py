@@ -29,6 +29,25 @@ def params_file(tmp_path, out, scenario="straight_dry", mode="abs", **extra):
     return path
 
 
+def composed_graph(spawn, env, params, namespace: str):
+    """The composed ``graph`` executable on ``params``, its nodes and /clock in
+    ``namespace`` (as abgs run places a graph)."""
+    return spawn(
+        python_cmd(
+            "-m",
+            "abgs_ros.ros.nodes.graph_node",
+            "--ros-args",
+            "--params-file",
+            params,
+            "-r",
+            f"__ns:={namespace}",
+            "-r",
+            f"/clock:={namespace}/clock",
+        ),
+        env=env,
+    )
+
+
 def test_a_hung_controller_is_replaced_by_its_fallback(spawn, ros_domain, tmp_path):
     """The slip controller hangs at step 1000 (t = 1 s, braking): after the fallback
     timeout the plant applies the driver's request and the run finishes; the minute
@@ -78,20 +97,7 @@ def test_outside_processes_see_the_composed_nodes(spawn, ros_domain, tmp_path):
         ),
         env=ros_domain,
     )
-    graph = spawn(
-        python_cmd(
-            "-m",
-            "abgs_ros.ros.nodes.graph_node",
-            "--ros-args",
-            "--params-file",
-            params,
-            "-r",
-            "__ns:=/echo_ns",
-            "-r",
-            "/clock:=/echo_ns/clock",
-        ),
-        env=ros_domain,
-    )
+    graph = composed_graph(spawn, ros_domain, params, "/echo_ns")
     assert echo.wait(timeout=90) == 0, echo.err()
     documents = [d for d in echo.out().split("---") if d.strip()]
     assert len(documents) == 50
@@ -181,20 +187,7 @@ def test_no_controller_subscribes_to_the_ground_truth(spawn, ros_domain, tmp_pat
 
     out = tmp_path / "bag"
     params = params_file(tmp_path, out, **{"scenarios.straight_dry.brake_request_nm": 0.0})
-    graph = spawn(
-        python_cmd(
-            "-m",
-            "abgs_ros.ros.nodes.graph_node",
-            "--ros-args",
-            "--params-file",
-            params,
-            "-r",
-            "__ns:=/truth_ns",
-            "-r",
-            "/clock:=/truth_ns/clock",
-        ),
-        env=ros_domain,
-    )
+    graph = composed_graph(spawn, ros_domain, params, "/truth_ns")
     seen = _subscriptions(ros_domain, "/truth_ns", ("slip_controller", "steering_controller"))
     truth = {f"/truth_ns/{t.name}" for t in contract.ALL_TOPICS if t.ground_truth}
     assert truth == {
