@@ -168,13 +168,13 @@ class SteeringController:
             # the estimator's yaw rate: the gyro's less the bias it calibrated (a raw
             # gyro's bias integrates into a heading error the course hold would steer out)
             vx, vy, yaw_rate = estimate[0], estimate[1], estimate[2]
-        compensator = self.compensator if ground_velocity is None else None
-        if compensator is not None and self.mode.steer and vx >= self.params.min_speed_mps:
-            vy, yaw_rate = compensator.predict(vy, yaw_rate)
         self.yaw_rate_reference = self.reference_yaw_rate(vx, driver_angle_rad)
         if not self.mode.steer or vx < self.params.min_speed_mps:
             self.correction_rad = 0.0
             return 0.0
+        compensator = self.compensator if ground_velocity is None else None
+        if compensator is not None:
+            vy, yaw_rate = compensator.predict(vy, yaw_rate)
         p = self.params
         sideslip = math.atan2(vy, vx)
         if self.initial_sideslip_rad is None:
