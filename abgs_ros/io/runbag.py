@@ -20,33 +20,20 @@ from pathlib import Path
 
 import numpy as np
 
-from ..ros.transport import cdr, messages
+from ..ros.transport import cdr, contract, messages
 from ..sim.timeseries import COLUMNS, TimeSeries
 from .bag import BagWriter, qos_profiles_yaml
 
-#: (bag topic, type) in the order the recorder writes one step (contract.STEP_TOPICS)
-STEP_TOPICS = (
-    ("/clock", "rosgraph_msgs/msg/Clock"),
-    ("/wheel_speeds", "std_msgs/msg/Float64MultiArray"),
-    ("/imu", "sensor_msgs/msg/Imu"),
-    ("/sensors/ground_velocity", "geometry_msgs/msg/TwistWithCovarianceStamped"),
-    ("/vehicle/twist", "geometry_msgs/msg/TwistStamped"),
-    ("/vehicle/pose", "geometry_msgs/msg/PoseStamped"),
-    ("/vehicle/accel", "geometry_msgs/msg/AccelStamped"),
-    ("/driver/brake_request", "std_msgs/msg/Float64MultiArray"),
-    ("/driver/steering_angle", "std_msgs/msg/Float64"),
-    ("/diagnostics/plant", "std_msgs/msg/Float64MultiArray"),
-    ("/wheel_slip", "std_msgs/msg/Float64MultiArray"),
-    ("/brake_torque", "std_msgs/msg/Float64MultiArray"),
-    ("/diagnostics/slip_target", "std_msgs/msg/Float64MultiArray"),
-    ("/estimate/velocity", "std_msgs/msg/Float64MultiArray"),
-    ("/steering_correction", "std_msgs/msg/Float64"),
-)
-STATUS_TOPICS = (
-    ("/diagnostics/events", "std_msgs/msg/String"),
-    ("/diagnostics/run_status", "std_msgs/msg/String"),
-)
-_HISTORY_DEPTH = 2000  # contract.LOCKSTEP_HISTORY_DEPTH, what the recorder offers
+
+def _bag_topics(topics) -> tuple[tuple[str, str], ...]:
+    """(bag topic, type) of contract topics: their names as the recorder writes them."""
+    return tuple(("/" + t.name.lstrip("/"), t.type_name) for t in topics)
+
+
+#: in the order the recorder writes one step
+STEP_TOPICS = _bag_topics(contract.STEP_TOPICS)
+STATUS_TOPICS = _bag_topics((contract.EVENTS, contract.RUN_STATUS))
+_HISTORY_DEPTH = contract.LOCKSTEP_HISTORY_DEPTH  # what the recorder offers
 
 
 def _col(name: str) -> int:
