@@ -111,8 +111,7 @@ def activation_speed(config: Config) -> float:
 def controller_parameters(config: Config, mode: Mode, fits: CurveFits) -> dict:
     """The values of the kernel's configuration (:data:`.slip_kernel.CONFIG`) by name."""
     p, v, a = config.slip, config.vehicle, config.actuator
-    h = config.sim.control_period_s
-    realistic = config.sensing.realistic
+    h, realistic = config.sim.control_period_s, config.sensing.realistic
     k_ref = p_ref = 0.0
     if p.gain_reference_speed_mps > 0.0:  # the gain schedule's reference: the tuning bench's loop
         b_ref = v.wheel_radius_m / (v.wheel_inertia_kgm2 * p.gain_reference_speed_mps)
