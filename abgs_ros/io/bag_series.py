@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.params import Config
+from ..ros.transport import contract
 from ..sim.timeseries import COLUMNS, TimeSeries
 from .bag import BagError, BagReader
 from .bag_decode import NS, BadMessage, TopicTrack, bag_name, decode_string
@@ -109,14 +110,8 @@ CONTROLLER_TOPICS = {
     "steering_correction": (_FLOAT, 1, (0,), _cols("steer_correction_rad")),
 }
 #: who publishes each controller topic (their fallback event names the controller)
-PUBLISHER = {
-    "wheel_slip": "slip_controller",
-    "brake_torque": "slip_controller",
-    "diagnostics/slip_target": "slip_controller",
-    "estimate/velocity": "slip_controller",
-    "steering_correction": "steering_controller",
-}
-EVENTS, RUN_STATUS = "diagnostics/events", "diagnostics/run_status"
+PUBLISHER = {name: contract.BY_NAME[name].publisher for name in CONTROLLER_TOPICS}
+EVENTS, RUN_STATUS = contract.EVENTS.name, contract.RUN_STATUS.name
 
 
 def _name(topic: str) -> str:
