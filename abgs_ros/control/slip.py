@@ -298,7 +298,7 @@ class SlipController:
             (imu[0], imu[1]),
             imu[2],
             steering_angle_rad,
-            None if ground_velocity is None else (ground_velocity[0], ground_velocity[1]),
+            ground_velocity,
             brake_request_nm,
         )
         omega, measured, request = self._omega, self._twist, self._request

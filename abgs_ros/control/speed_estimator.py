@@ -345,7 +345,7 @@ class SpeedEstimator:
         accel: tuple[float, float],
         yaw_rate: float,
         steering_angle: float,
-        ground_velocity: tuple[float, float] | None,
+        ground_velocity: Sequence[float] | None,
         brake_request_nm: Sequence[float],
     ) -> tuple[float, float, float]:
         """(v_x, v_y, r) in base_link for this period; with a ground-speed sensor its
