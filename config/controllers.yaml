@@ -47,10 +47,18 @@
       estimator_reset_error: 0.15
       estimator_reset_filter_s: 0.01  # realistic sensing: the test on a 10 ms mean of the error
       estimator_min_speed_mps: 13.0   # realistic sensing: the fit is held below (2.8 ms per tooth)
+      # realistic sensing: a fit is trusted for the target once the wheel's slip has reached
+      # its peak and at least this much (or the fixed target): from the brake ramp's noisy
+      # samples a fit can peak at 1-2 % slip, which a wheel held there never shows wrong
+      # (0.1 holds the wet_mu04 wheels at the fixed target too long: 0.95-0.97)
+      peak_confirm_slip: 0.06
+      # realistic sensing: no tyre peaks below about 2 % slip (ice at 25-35 m/s: 1.8-1.9 %);
+      # a fit that puts the peak lower is noise, and a target there leaves the wheel unbraked
+      min_peak_slip: 0.03
       estimator_min_samples: 10.0
       estimator_update_period_s: 0.005
       estimator_load_filter_s: 0.02
-      estimator_front_roll_share: 0.5
+      estimator_front_roll_share: 0.6  # the car's (suspension.front_roll_share)
       estimator_max_lateral_slip: 0.3
       estimator_shared_lateral_accel_mps2: 1.0
       # abgs tune: roller-bench experiment
@@ -90,8 +98,12 @@
     # reference-speed estimator (control/speed_estimator.py): the velocity from the
     # wheel speeds and the IMU when no ground-speed sensor is fitted
     speed_estimator:
-      brake_threshold_nm: 1.0       # any request above: braking, the wheels may slip
+      brake_threshold_nm: 1.0       # any wheel's command above: braking, the wheels may slip
       release_hold_s: 0.2           # after a release, the wheels spin back up first
+      # while other wheels brake, a released wheel is a reference (rolls at the car's speed)
+      # once its acceleration is within this of the car's: on snow a wheel takes longer
+      # than release_hold_s to spin back up
+      reference_accel_tolerance_mps2: 0.5
       # v_x: Kalman filter of (v_x, b_x) on the free-rolling wheels; while braking the
       # calibrated accelerometer alone
       speed_prior_mps: 0.001        # the first reading (the sensors start in a steady state)
@@ -116,15 +128,13 @@
       # the estimate decays to 0 with this time constant
       standstill_accel_mps2: 0.3
       standstill_time_s: 0.1
-      # v_y: Kalman filter of (v_y, b_y), the single-track steady state as measurement
-      # while the brakes are off; braking: the kinematic integral
-      lateral_process_noise_mps: 0.02
-      lateral_model_noise_mps: 0.1
-      lateral_braking_time_constant_s: 20.0
+      # v_y: the kinematic integral of a_y - b_y - r v_x.  No wheel braked, b_y is the
+      # running mean of a_y - r v_x (v_y' = 0 on average: in a steady turn a_y = r v_x
+      # whatever the tyres), over at most this long
+      lateral_bias_time_constant_s: 2.0
+      # the integral is pulled towards the single-track steady state with this time
+      # constant (the tyres' lateral stiffness is only roughly the model's)
+      lateral_model_time_constant_s: 20.0
       # C_r / F_zr: a Burckhardt curve's k_y mu(s) / s at about 2 deg (12 dry to 27 wet)
       rear_cornering_stiffness_per_load: 14.0
-      # 12 dry to 27 wet is +-40 %: in a turn the steady state is that much less sure and a
-      # change of r must not read as an accelerometer bias; 0 (off) for now: 0.4 helps
-      # brake_in_turn but costs straight_wet_mu04 in mode abs (seed 3: 0.977 -> 0.907)
-      rear_stiffness_spread: 0.0
       min_speed_mps: 1.0

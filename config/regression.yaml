@@ -13,6 +13,9 @@
       front_compliance_steer_radpn: 0.0
     sim:
       turn_settling: coast
+    # the load estimate's roll share follows the car's
+    slip:
+      estimator_front_roll_share: 0.5
     # ideal sensing: the true values and a perfect ground-speed sensor
     sensing:
       model: ideal

@@ -2,9 +2,9 @@
 # What the controllers read instead of the ground truth.  sensing.model: ideal (the
 # default) gives the controllers the true values and a perfect optical ground-speed
 # sensor (what the paper assumes); realistic gives them what a production car's ABS/ESC
-# ECU has, with the values below.  Not yet the default: the slip controller (mode abs)
-# copes with it, the steering correction of mode integrated does not yet (docs/model.md
-# section 11.4); abgs compare runs both side by side.
+# ECU has, with the values below.  Not yet the default: mode abs copes with it on the
+# straights, mode integrated not yet in turns and on split-mu (docs/model.md section
+# 11.4); abgs compare runs both side by side.
 /**:
   ros__parameters:
     sensing:

@@ -92,8 +92,10 @@ _SCHEDULES = {
 
 
 #: ABS hands back to conventional braking this many times above the tone wheels' speed
-#: floor: below it a wheel's reading is 0 (no edge within the timeout) or so sparse that
-#: its slip is a guess, and releasing on a guess lets the car crawl instead of stopping
+#: floor (2.9 m/s): near the floor a wheel's reading is 0 (no edge within the timeout)
+#: or so sparse that its slip is a guess, and a speed estimate a few cm/s high is
+#: several % of slip there; releasing on that let the car crawl at 1.5-2.5 m/s with
+#: the pedal down (twice the floor was not enough: mu_jump, brake_in_turn_wet)
 SPEED_FLOOR_MARGIN = 2.0
 
 
@@ -111,7 +113,7 @@ def activation_speed(config: Config) -> float:
 def controller_parameters(config: Config, mode: Mode, fits: CurveFits) -> dict:
     """The values of the kernel's configuration (:data:`.slip_kernel.CONFIG`) by name."""
     p, v, a = config.slip, config.vehicle, config.actuator
-    h, realistic = config.sim.control_period_s, config.sensing.realistic
+    h = config.sim.control_period_s
     k_ref = p_ref = 0.0
     if p.gain_reference_speed_mps > 0.0:  # the gain schedule's reference: the tuning bench's loop
         b_ref = v.wheel_radius_m / (v.wheel_inertia_kgm2 * p.gain_reference_speed_mps)
@@ -177,16 +179,25 @@ def controller_parameters(config: Config, mode: Mode, fits: CurveFits) -> dict:
         "FIT_RESET_ERROR": fits.reset_error,
         "FIT_MIN_WEIGHT": fits.min_weight,
         "FIT_LOG_STEP": fits.log_step,
-        # tone wheels' delay (realistic sensing only: the exact readings have none)
-        "DELAY_TEETH": p.sensor_delay_teeth if realistic else 0.0,
-        "TOOTH": 2.0 * math.pi / config.sensing.tone_wheel_teeth,
-        "SMOOTH_ACCEL": float(realistic),
-        "CONFIRM_PEAK": float(realistic),
-        "IMU_ACCEL": float(realistic),
-        "FIT_MIN_SPEED": p.estimator_min_speed_mps if realistic else 0.0,
         "FIT_RESET_DECAY": fits.reset_decay,
         "WHEEL_X": [xi for xi, _ in positions],
         "WHEEL_Y": [yi for _, yi in positions],
+        **_sensing_adaptations(config),
+    }
+
+
+def _sensing_adaptations(config: Config) -> dict:
+    """The kernel's values for the sensors' adaptations (docs/model.md section 11.4): with
+    ideal sensing all off, so that its arithmetic is the perfect-sensor design's."""
+    p, realistic = config.slip, config.sensing.realistic
+    return {
+        "DELAY_TEETH": p.sensor_delay_teeth if realistic else 0.0,
+        "TOOTH": 2.0 * math.pi / config.sensing.tone_wheel_teeth,
+        "SMOOTH_ACCEL": float(realistic),
+        "CONFIRM_PEAK": p.peak_confirm_slip if realistic else 0.0,
+        "IMU_ACCEL": float(realistic),
+        "MIN_PEAK": p.min_peak_slip if realistic else 0.0,
+        "FIT_MIN_SPEED": p.estimator_min_speed_mps if realistic else 0.0,
     }
 
 
@@ -299,7 +310,7 @@ class SlipController:
             imu[2],
             steering_angle_rad,
             ground_velocity,
-            brake_request_nm,
+            self._command,  # last period's torques: a wheel ABS released rolls freely
         )
         omega, measured, request = self._omega, self._twist, self._request
         # element by element: a slice assignment from a list costs twice as much here

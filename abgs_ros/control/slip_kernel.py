@@ -63,7 +63,7 @@ C_FIT_RESET_ERROR, C_FIT_MIN_WEIGHT, C_FIT_LOG_STEP = _slots.take(3)
 # (rad); the fit's omega' from the tracker, its reset filter, confirmed peaks, held below
 # C_FIT_MIN_SPEED; a_x, a_y from the IMU
 C_DELAY_TEETH, C_TOOTH, C_SMOOTH_ACCEL, C_FIT_RESET_DECAY = _slots.take(4)
-C_CONFIRM_PEAK, C_FIT_MIN_SPEED, C_IMU_ACCEL = _slots.take(3)
+C_CONFIRM_PEAK, C_FIT_MIN_SPEED, C_IMU_ACCEL, C_MIN_PEAK = _slots.take(4)
 C_WHEEL_X = _slots.block(WHEELS)  # wheel positions x_i, m
 C_WHEEL_Y = _slots.block(WHEELS)  # y_i, m
 CONFIG = _slots.layout("C_")
@@ -120,16 +120,18 @@ def _curve_row(c, g, has_fit, i):
 
 @njit(cache=True)
 def _confirmed_row(c, w, curves, row, i, speed, refresh):
-    """``row``, or -1 until wheel i's slip has reached its fit's peak lambda* (latched until
-    the fit restarts; ``C_CONFIRM_PEAK``): noisy samples from below the peak (the brake
-    ramp) put it anywhere, and a wheel regulated there never shows it wrong.  Until then
-    the fixed target (past the peak of every surface but ice) takes the wheel over it."""
+    """``row``, or -1 until wheel i's slip has reached its fit's peak lambda* and at least
+    ``C_CONFIRM_PEAK`` (or the fixed target; latched until the fit restarts; 0: off): noisy
+    samples from below the peak (the brake ramp) put it anywhere, as low as 1-2 % slip,
+    and a wheel regulated there never shows it wrong.  Until then the fixed target takes
+    the wheel over it."""
     if c[C_CONFIRM_PEAK] == 0.0 or row < 0 or row > 3 or w[W_CONFIRMED, row] > 0.0:
         return row
     if refresh or w[W_FIT_PEAK, row] == 0.0:
         f = curves[row]
         w[W_FIT_PEAK, row] = curve_peak(f[0], f[1], f[2], f[3], speed, 0.1)[0]
-    if w[W_SEEN_SLIP, i] >= w[W_FIT_PEAK, row]:
+    needed = min(c[C_TARGET_SLIP], max(w[W_FIT_PEAK, row], c[C_CONFIRM_PEAK]))
+    if w[W_SEEN_SLIP, i] >= needed:
         w[W_CONFIRMED, row] = 1.0
         return row
     return -1
@@ -239,7 +241,8 @@ def _target(c, w, curves, row, i, speed, refresh):
     if c[C_TARGET_MODE] == TARGET_FIXED or row < 0:
         peak = c[C_TARGET_SLIP]
     else:
-        peak = w[W_PEAK_SLIP, i] * (1.0 - c[C_PEAK_MARGIN])
+        # no tyre peaks below about 2 % (ice): a fit that says so is noise
+        peak = max(w[W_PEAK_SLIP, i] * (1.0 - c[C_PEAK_MARGIN]), c[C_MIN_PEAK])
     if c[C_INTEGRATED] == 0.0 or c[C_LATERAL_REDUCTION] <= 0.0:
         return peak
     sy = w[W_LATERAL_SLIP, i]

@@ -18,7 +18,9 @@ reading and the gyro's yaw rate unchanged.  Otherwise, once per control period h
 
       z <- z + h (a_x - b_x + r v_y),     v_x = z + tau_d (a_x - b_x)
 
-  Brakes off (no request for ``release_hold_s``) every wheel rolls freely: a Kalman
+  Brakes off (no wheel's torque command, the slip controller's of the period before,
+  above ``brake_threshold_nm`` for ``release_hold_s``: ABS may have released every wheel
+  while the driver still brakes) every wheel rolls freely: a Kalman
   filter of (d, z, b_x) takes the distance the wheels' mean speed covers as its
   measurement of d, z's distance (the integral of the held readings, in which the
   tone wheels' edge jitter telescopes), which calibrates the accelerometer in the first
@@ -32,15 +34,18 @@ reading and the gyro's yaw rate unchanged.  Otherwise, once per control period h
   ``standstill_accel_mps2`` (a sliding locked wheel decelerates the car by mu g): after
   ``standstill_time_s`` the estimate decays to 0 with that time constant.
 * Lateral speed: the kinematic integral, v_y <- v_y + h (a_y - b_y - r v_x).  Brakes off,
-  a Kalman filter of (v_y, b_y) takes the single-track steady state of the rear axle as
-  its measurement (the rear tyres carry l_f / L of m a_y = m r v_x on l_f / L of the
-  weight, at slip angle a_y / (kappa_r g))::
+  b_y is the running mean of a_y - r v_x (over at most ``lateral_bias_time_constant_s``):
+  v_y' averages 0 while the car drives (in a steady turn a_y = r v_x whatever the tyres),
+  which calibrates the lateral accelerometer within the first half second.  The integral
+  is pulled towards the single-track steady state of the rear axle (the rear tyres carry
+  l_f / L of m a_y = m r v_x on l_f / L of the weight, at slip angle a_y / (kappa_r g))::
 
       v_y,ss = r (l_r - v_x^2 / (kappa_r g))
 
-  which calibrates the lateral accelerometer (in a steady state a_y = r v_x whatever
-  the tyres).  Braking, the tyres' lateral stiffness is not the model's: the integral
-  carries v_y, pulled towards v_y,ss only with ``lateral_braking_time_constant_s``.
+  only with ``lateral_model_time_constant_s`` (20 s): the tyres' stiffness is not the
+  model's, and a calibration that took the model's steady state as a measurement read
+  every change of r as an accelerometer bias (0.3 m/s^2 of it in a turn, 0.5 m/s of v_y
+  drift over a stop).
 
 The per-period work is compiled (:mod:`abgs_ros.jit`).
 """
@@ -69,36 +74,29 @@ E_K_RISE, E_RISE_MARGIN, E_TOOTH = _slots.take(3)  # braking: pull-up; tooth ang
 E_RISE_ALPHA, E_RISE_LAG = _slots.take(2)  # the pull-up's wheel low-pass: weight, lag (s)
 E_IMU_DELAY = _slots.one()  # tau_d
 E_STILL_ACCEL, E_STILL_TIME = _slots.take(2)  # standstill: |a_x| bound, time (s)
-E_Q_LATERAL, E_R_LATERAL = _slots.take(2)  # v_y filter, as the v_x one's
-E_LATERAL_BRAKING_RATE, E_LR, E_LATERAL_GAIN = _slots.take(3)  # 1/tau, l_r, 1/(kappa_r g)
-E_MIN_SPEED, E_STIFFNESS_SPREAD = _slots.take(2)  # m/s; relative spread of kappa_r
+E_LATERAL_WINDOW = _slots.one()  # periods of b_y's running mean
+E_LATERAL_RATE, E_LR, E_LATERAL_GAIN = _slots.take(3)  # 1/tau, l_r, 1/(kappa_r g)
+E_MIN_SPEED, E_REFERENCE_ACCEL = _slots.take(2)  # m/s; a reference wheel's |a - a_x|
 CONFIG = _slots.layout("E_")
 
 # state vector s
 _slots = Slots(globals())
-Z_STARTED, Z_RELEASED = _slots.take(2)  # 1.0 after the first step; time with brakes off
+Z_STARTED, Z_REFERENCES = _slots.take(2)  # 1.0 after the first step; the wheels tracked
+Z_RELEASED = _slots.block(4)  # each wheel's time with its brake off
 Z_STILL = _slots.one()  # time every wheel has read 0 with the car not decelerating
 Z_SPEED, Z_VX, Z_VY = _slots.take(3)  # z, v_x, v_y
-Z_BIAS_AX, Z_BIAS_AY, Z_BIAS_R, Z_GYRO_COUNT = _slots.take(4)  # b_x, b_y, b_r; samples
-Z_DISTANCE, Z_TRACKING = _slots.take(2)  # wheels' distance less z's; 1.0 while it counts
+Z_BIAS_AX, Z_BIAS_AY, Z_BIAS_R = _slots.take(3)  # b_x, b_y, b_r
+Z_GYRO_COUNT, Z_LATERAL_COUNT = _slots.take(2)  # samples in b_r's, b_y's running mean
+Z_DISTANCE = _slots.one()  # the reference wheels' distance less z's
 Z_COV_X = _slots.block(6)  # covariance of (distance, z, b_x): P00 P01 P02 P11 P12 P22
-Z_COV_Y = _slots.block(3)  # of (v_y, b_y)
 Z_WHEEL = _slots.block(4)  # low-passed omega_i r_w
 Z_SLOW = _slots.block(4)  # the pull-up's low-passed v_i
+Z_WHEEL_ACCEL = _slots.block(4)  # d/dt of Z_WHEEL, low-passed as Z_SLOW
 STATE = _slots.layout("Z_")
 
-# inputs u: omega FL..RR, a_x, a_y, r, delta (unused, see above), request FL..RR
-U_OMEGA, U_AX, U_AY, U_R, U_STEER, U_REQUEST = 0, 4, 5, 6, 7, 8
+# inputs u: omega FL..RR, a_x, a_y, r, delta (unused, see above), torque FL..RR
+U_OMEGA, U_AX, U_AY, U_R, U_STEER, U_TORQUE = 0, 4, 5, 6, 7, 8
 INPUT_SIZE = 12
-
-
-@njit(cache=True)
-def _predict(s, cov, q_x, q_b, h):
-    """Covariance of (x, b) through x <- x + h (a - b): P <- F P F' + Q."""
-    p00, p01, p11 = s[cov], s[cov + 1], s[cov + 2]
-    s[cov] = p00 - 2.0 * h * p01 + h * h * p11 + q_x
-    s[cov + 1] = p01 - h * p11
-    s[cov + 2] = p11 + q_b
 
 
 @njit(cache=True)
@@ -157,43 +155,44 @@ def _start(c, s, u, braking, refs):
     s[Z_SPEED] = fastest if braking else 0.25 * (refs[0] + refs[1] + refs[2] + refs[3])
     s[Z_VY] = u[U_R] * (c[E_LR] - c[E_LATERAL_GAIN] * s[Z_SPEED] * s[Z_SPEED])
     s[Z_COV_X + 3], s[Z_COV_X + 5] = c[E_SPEED_PRIOR], c[E_BIAS_PRIOR]
-    s[Z_COV_Y], s[Z_COV_Y + 2] = c[E_R_LATERAL], c[E_BIAS_PRIOR]
-    s[Z_RELEASED] = c[E_RELEASE_HOLD]
+    for i in range(4):
+        s[Z_RELEASED + i] = c[E_RELEASE_HOLD]
     s[Z_STARTED] = 1.0
 
 
 @njit(cache=True)
 def _lateral(c, s, ay, r, speed, free):
-    """v_y: the kinematic integral; brakes off, corrected by the single-track steady
-    state (and b_y with it), braking, only pulled towards it."""
+    """v_y: the kinematic integral, pulled slowly towards the single-track steady state;
+    brakes off, b_y is the running mean of a_y - r v_x."""
     h = c[E_H]
     model = r * (c[E_LR] - c[E_LATERAL_GAIN] * speed * speed)
-    if speed <= c[E_MIN_SPEED]:
-        s[Z_VY] += h * c[E_LATERAL_BRAKING_RATE] * (model - s[Z_VY])
-        return
-    s[Z_VY] += h * (ay - s[Z_BIAS_AY] - r * speed)
-    _predict(s, Z_COV_Y, c[E_Q_LATERAL], c[E_Q_BIAS], h)
-    if free:
-        spread = c[E_STIFFNESS_SPREAD] * r * c[E_LATERAL_GAIN] * speed * speed
-        noise = c[E_R_LATERAL] + spread * spread
-        _update(s, Z_VY, Z_BIAS_AY, Z_COV_Y, model - s[Z_VY], noise, c[E_MAX_BIAS])
-    else:
-        s[Z_VY] += h * c[E_LATERAL_BRAKING_RATE] * (model - s[Z_VY])
+    if speed > c[E_MIN_SPEED]:
+        if free:
+            s[Z_LATERAL_COUNT] = min(s[Z_LATERAL_COUNT] + 1.0, c[E_LATERAL_WINDOW])
+            mean = s[Z_BIAS_AY] + (ay - r * speed - s[Z_BIAS_AY]) / s[Z_LATERAL_COUNT]
+            s[Z_BIAS_AY] = min(max(mean, -c[E_MAX_BIAS]), c[E_MAX_BIAS])
+        s[Z_VY] += h * (ay - s[Z_BIAS_AY] - r * speed)
+    s[Z_VY] += h * c[E_LATERAL_RATE] * (model - s[Z_VY])
 
 
 @njit(cache=True)
-def _free_rolling(c, s, u, refs):
-    """Brakes off: the distance of the wheels' mean speed measures z's (and so z and
-    b_x), the rear wheels' speed difference the yaw rate (and so b_r)."""
-    if s[Z_TRACKING] == 0.0:  # a new stretch of free rolling: the distances start equal
-        s[Z_TRACKING] = 1.0
+def _free_rolling(c, s, u, refs, references):
+    """The wheels whose brakes are off (bit i of ``references`` for wheel i) roll freely:
+    the distance of their mean speed measures z's (and so z and b_x); with both rear
+    wheels among them, their speed difference measures the yaw rate (and so b_r)."""
+    if s[Z_REFERENCES] != references:  # another set of wheels: the distances start equal
+        s[Z_REFERENCES] = references
         s[Z_DISTANCE] = 0.0
         s[Z_COV_X], s[Z_COV_X + 1], s[Z_COV_X + 2] = c[E_R_DISTANCE], 0.0, 0.0
-    mean = 0.25 * (refs[0] + refs[1] + refs[2] + refs[3])
-    s[Z_DISTANCE] += c[E_H] * (mean - s[Z_VX])
+    total, count = 0.0, 0
+    for i in range(4):
+        if int(references) >> i & 1:
+            total += refs[i]
+            count += 1
+    s[Z_DISTANCE] += c[E_H] * (total / count - s[Z_VX])
     _update3(s, Z_COV_X, s[Z_DISTANCE], c[E_R_DISTANCE], c[E_MAX_BIAS])
     left, right = s[Z_WHEEL + 2], s[Z_WHEEL + 3]
-    if min(left, right) > c[E_MIN_SPEED]:
+    if int(references) & 12 == 12 and min(left, right) > c[E_MIN_SPEED]:
         s[Z_GYRO_COUNT] = min(s[Z_GYRO_COUNT] + 1.0, c[E_GYRO_WINDOW])
         offset = u[U_R] - (right - left) / c[E_TRACK]
         gyro = s[Z_BIAS_R] + (offset - s[Z_BIAS_R]) / s[Z_GYRO_COUNT]
@@ -235,15 +234,29 @@ def estimate_step(c, s, u, refs, out):
     """One control period: (v_x, v_y, r) into ``out``; ``refs`` is scratch for v_i."""
     braking = False
     for i in range(4):
-        braking = braking or u[U_REQUEST + i] > c[E_BRAKE_THRESHOLD]
+        braking = braking or u[U_TORQUE + i] > c[E_BRAKE_THRESHOLD]
     if s[Z_STARTED] == 0.0:
         _start(c, s, u, braking, refs)
     h = c[E_H]
-    s[Z_RELEASED] = 0.0 if braking else s[Z_RELEASED] + h
-    free = s[Z_RELEASED] >= c[E_RELEASE_HOLD]
+    references = 0.0  # bit i: wheel i rolls freely
+    released = 0
+    for i in range(4):
+        braked = u[U_TORQUE + i] > c[E_BRAKE_THRESHOLD]
+        s[Z_RELEASED + i] = 0.0 if braked else s[Z_RELEASED + i] + h
+        released += s[Z_RELEASED + i] >= c[E_RELEASE_HOLD]
+    free = released == 4
+    if not free:  # some wheels braked: a released one only once it has spun up
+        ax_seen = u[U_AX] - s[Z_BIAS_AX]
+    for i in range(4):
+        if s[Z_RELEASED + i] >= c[E_RELEASE_HOLD] and (
+            free or abs(s[Z_WHEEL_ACCEL + i] - ax_seen) < c[E_REFERENCE_ACCEL]
+        ):
+            references += 2.0**i
     alpha = c[E_WHEEL_ALPHA]
     for i in range(4):
-        s[Z_WHEEL + i] += alpha * (u[U_OMEGA + i] * c[E_RW] - s[Z_WHEEL + i])
+        change = alpha * (u[U_OMEGA + i] * c[E_RW] - s[Z_WHEEL + i])
+        s[Z_WHEEL + i] += change
+        s[Z_WHEEL_ACCEL + i] += c[E_RISE_ALPHA] * (change / h - s[Z_WHEEL_ACCEL + i])
     r = u[U_R] - s[Z_BIAS_R]
     ax = u[U_AX] - s[Z_BIAS_AX]
     s[Z_SPEED] += h * (ax + r * s[Z_VY])
@@ -253,10 +266,11 @@ def estimate_step(c, s, u, refs, out):
     _wheel_speeds_at_cg(c, s, r, refs)
     for i in range(4):
         s[Z_SLOW + i] += c[E_RISE_ALPHA] * (refs[i] - s[Z_SLOW + i])
-    if free:
-        _free_rolling(c, s, u, refs)
+    if references > 0.0:
+        _free_rolling(c, s, u, refs, references)
     else:
-        s[Z_TRACKING] = 0.0
+        s[Z_REFERENCES] = 0.0
+    if not free:
         _rise(c, s, refs, ax)
     _standstill(c, s, u, ax)
     s[Z_VX] = max(s[Z_SPEED] + c[E_IMU_DELAY] * (u[U_AX] - s[Z_BIAS_AX]), 0.0)
@@ -301,13 +315,12 @@ class SpeedEstimator:
                 "IMU_DELAY": p.imu_delay_s,
                 "STILL_ACCEL": p.standstill_accel_mps2,
                 "STILL_TIME": p.standstill_time_s,
-                "Q_LATERAL": p.lateral_process_noise_mps**2 * h,
-                "R_LATERAL": p.lateral_model_noise_mps**2,
-                "LATERAL_BRAKING_RATE": 1.0 / p.lateral_braking_time_constant_s,
+                "LATERAL_WINDOW": max(1.0, round(p.lateral_bias_time_constant_s / h)),
+                "LATERAL_RATE": 1.0 / p.lateral_model_time_constant_s,
                 "LR": v.cg_to_rear_axle_m,
                 "LATERAL_GAIN": 1.0 / (p.rear_cornering_stiffness_per_load * v.gravity_mps2),
                 "MIN_SPEED": p.min_speed_mps,
-                "STIFFNESS_SPREAD": p.rear_stiffness_spread,
+                "REFERENCE_ACCEL": p.reference_accel_tolerance_mps2,
             }
         )
         self.state = np.zeros(STATE.size)
@@ -346,10 +359,12 @@ class SpeedEstimator:
         yaw_rate: float,
         steering_angle: float,
         ground_velocity: Sequence[float] | None,
-        brake_request_nm: Sequence[float],
+        brake_torque_nm: Sequence[float] | np.ndarray,
     ) -> tuple[float, float, float]:
         """(v_x, v_y, r) in base_link for this period; with a ground-speed sensor its
-        reading and the gyro's yaw rate, unchanged."""
+        reading and the gyro's yaw rate, unchanged.  ``brake_torque_nm``: the slip
+        controller's torque commands of the period before (what says whether a wheel
+        is braked: the driver's request does not, once ABS has released it)."""
         if ground_velocity is not None:
             return (ground_velocity[0], ground_velocity[1], yaw_rate)
         u = self._input
@@ -357,7 +372,7 @@ class SpeedEstimator:
         u[4], u[5] = accel
         u[6] = yaw_rate
         u[7] = steering_angle
-        u[8], u[9], u[10], u[11] = brake_request_nm
+        u[8], u[9], u[10], u[11] = brake_torque_nm
         out = self._output
         estimate_step(self.config_vector, self.state, u, self._refs, out)
         return (float(out[0]), float(out[1]), float(out[2]))

@@ -34,7 +34,9 @@ delta_ff = -M_b / (L C_f),  C_f = sum over the front tyres of
 min(C_0, k_y T_i / (r_w max(lambda_i, lambda_min))), scaled by ``feedforward_gain``.
 The correction is the PID plus the feed-forward, limited in size and rate.
 
-Without a ground-speed sensor the loop sees the car late: the gyro's yaw rate and the
+Without a ground-speed sensor (realistic sensing) the correction starts with the first
+brake torque: before it the car is steady and the loop would steer the sensors' noise.
+And the loop sees the car late: the gyro's yaw rate and the
 v_y the estimator integrates from the accelerometer pass the IMU's low-pass (3.2 ms at
 50 Hz) and hold (2 ms on average at 200 Hz), and the estimate is the step before's:
 about 6 ms in all.  At high frequency the steering acts on the yaw rate through the
@@ -126,6 +128,10 @@ class SteeringController:
         self.front_stiffness_npr = 2.0 * p.front_cornering_stiffness_npr
         self.initial_sideslip_rad: float | None = None
         self.compensator: DelayCompensator | None = None
+        #: realistic sensing: the correction starts with the first brake torque (before
+        #: it, with the car steady, the loop would only steer the sensors' noise, and the
+        #: course it holds is the one the car has when braking starts)
+        self.awaiting_brakes = config.sensing.realistic
         if p.delay_compensation and config.sensing.realistic:
             self.compensator = DelayCompensator(config)
 
@@ -172,6 +178,10 @@ class SteeringController:
         if not self.mode.steer or vx < self.params.min_speed_mps:
             self.correction_rad = 0.0
             return 0.0
+        if self.awaiting_brakes:
+            if max(brake_torque_nm) <= 0.0:
+                return 0.0
+            self.awaiting_brakes = False
         compensator = self.compensator if ground_velocity is None else None
         if compensator is not None:
             vy, yaw_rate = compensator.predict(vy, yaw_rate)

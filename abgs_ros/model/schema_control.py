@@ -210,6 +210,20 @@ SLIP_SPECS: tuple[ParamSpec, ...] = (
         0.5,
     ),
     positive(
+        "slip.peak_confirm_slip",
+        "-",
+        "surface fit, tone wheels: a fit steers the target only once the wheel's slip has "
+        "reached its peak and at least this (or the fixed target)",
+        1.0,
+    ),
+    real(
+        "slip.min_peak_slip",
+        "-",
+        "surface fit, tone wheels: the fitted peak slip the target uses is at least this",
+        0.0,
+        0.5,
+    ),
+    positive(
         "slip.estimator_reset_error",
         "-",
         "surface fit: a sample this far (in mu) from the fitted curve restarts the fit",

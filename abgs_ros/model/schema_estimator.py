@@ -14,7 +14,7 @@ ESTIMATOR_SPECS: tuple[ParamSpec, ...] = (
     real(
         "speed_estimator.brake_threshold_nm",
         "N m",
-        "a brake request above this on any wheel: braking (the wheels may slip)",
+        "a torque command above this on any wheel: braking (the wheels may slip)",
         0.0,
         1e5,
     ),
@@ -126,22 +126,24 @@ ESTIMATOR_SPECS: tuple[ParamSpec, ...] = (
         10.0,
     ),
     positive(
-        "speed_estimator.lateral_process_noise_mps",
-        "m/s/sqrt(s)",
-        "Kalman filter of v_y: random walk of the kinematic integral",
+        "speed_estimator.reference_accel_tolerance_mps2",
+        "m/s^2",
+        "while other wheels brake, a wheel released for release_hold_s is a reference once "
+        "its acceleration is within this of the car's (it has spun back up)",
         100.0,
     ),
     positive(
-        "speed_estimator.lateral_model_noise_mps",
-        "m/s",
-        "Kalman filter of v_y, brakes off: error of the single-track steady state, each period",
-        100.0,
-    ),
-    positive(
-        "speed_estimator.lateral_braking_time_constant_s",
+        "speed_estimator.lateral_bias_time_constant_s",
         "s",
-        "v_y, braking: time constant of the pull towards the single-track steady state "
-        "(the tyres' lateral stiffness is not the model's then)",
+        "lateral accelerometer bias: running mean of a_y - r v_x while no wheel is braked, "
+        "over at most this long",
+        1e4,
+    ),
+    positive(
+        "speed_estimator.lateral_model_time_constant_s",
+        "s",
+        "v_y: time constant of the pull of the kinematic integral towards the "
+        "single-track steady state",
         1e4,
     ),
     positive(
@@ -150,14 +152,6 @@ ESTIMATOR_SPECS: tuple[ParamSpec, ...] = (
         "v_y: the rear tyres' cornering stiffness per unit normal load, C_r / F_zr, of the "
         "single-track steady state",
         100.0,
-    ),
-    real(
-        "speed_estimator.rear_stiffness_spread",
-        "-",
-        "v_y: relative uncertainty of C_r / F_zr (the surface, the load): the steady state's "
-        "error grows with it and with r v^2",
-        0.0,
-        10.0,
     ),
     real(
         "speed_estimator.min_speed_mps",

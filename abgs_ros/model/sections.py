@@ -138,6 +138,8 @@ class SlipControl:
     estimator_reset_error: float
     estimator_reset_filter_s: float
     estimator_min_speed_mps: float
+    peak_confirm_slip: float
+    min_peak_slip: float
     estimator_min_samples: float
     estimator_update_period_s: float
     estimator_load_filter_s: float
@@ -228,11 +230,10 @@ class SpeedEstimation:
     imu_delay_s: float
     standstill_accel_mps2: float
     standstill_time_s: float
-    lateral_process_noise_mps: float
-    lateral_model_noise_mps: float
-    lateral_braking_time_constant_s: float
+    lateral_bias_time_constant_s: float
+    reference_accel_tolerance_mps2: float
+    lateral_model_time_constant_s: float
     rear_cornering_stiffness_per_load: float
-    rear_stiffness_spread: float
     min_speed_mps: float
 
 
