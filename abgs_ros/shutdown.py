@@ -5,7 +5,9 @@
 noted and otherwise ignored, so a second Ctrl-C cannot cut the clean-up short (the
 clean-up itself is bounded in time).  :func:`die_with_parent` is a ``preexec_fn``
 that makes a child process receive SIGTERM when its parent dies, even by SIGKILL,
-so no node outlives the command that started it.
+so no node outlives the command that started it.  It also arms
+:data:`STACK_DUMP_SIGNAL`: ``kill -USR1 PID`` makes a process that hangs print every
+thread's stack to its stderr (a node's log) and carry on.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import ctypes.util
+import faulthandler
 import os
 import signal
 import sys
@@ -21,6 +24,9 @@ from typing import Any
 from .errors import Interrupted
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: every thread's stack to stderr, and carry on (the launcher sends it to the nodes
+#: still running when a graph run misses its deadline)
+STACK_DUMP_SIGNAL = signal.SIGUSR1
 _PR_SET_PDEATHSIG = 1
 
 _state: dict[str, Any] = {"first": None, "label": "", "defer": 0, "pending": False, "saved": None}
@@ -48,6 +54,8 @@ def install(label: str = "abgs", defer: bool = False) -> None:
         _state["saved"] = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
     for sig in STOP_SIGNALS:
         signal.signal(sig, _handler)
+    with contextlib.suppress(ValueError, OSError):  # no usable stderr: no dumps
+        faulthandler.register(STACK_DUMP_SIGNAL, all_threads=True)
     if noted is not None and not defer:
         _state["first"] = noted
         raise Interrupted(noted)

@@ -75,6 +75,62 @@ def ros_domain(monkeypatch):
 
 
 # ----------------------------------------------------------------- processes
+def descendants(pid: int) -> set[int]:
+    """Every live process below ``pid`` (children started in sessions of their own too)."""
+    parents = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            fields = stat[stat.rindex(")") + 2 :].split()
+            if fields[0] != "Z":
+                parents[int(entry)] = int(fields[1])
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {child for child, parent in parents.items() if parent in frontier} - found
+        found |= frontier
+    return found
+
+
+def stack_report(pid: int, settle_s: float = 1.0, tail_chars: int = 6000) -> str:
+    """Every thread's stack of ``pid`` and of each process below it: SIGUSR1 (armed by
+    abgs_ros/shutdown.py) makes each print them to its stderr, read back here through
+    /proc (a node's stderr is its log file)."""
+    pids = [pid, *sorted(descendants(pid))]
+    before = {}
+    for p in pids:
+        try:
+            before[p] = os.stat(f"/proc/{p}/fd/2").st_size
+            os.kill(p, signal.SIGUSR1)
+        except OSError:
+            continue
+    time.sleep(settle_s)
+    parts = []
+    for p, size in before.items():
+        try:
+            cmd = Path(f"/proc/{p}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+            with open(f"/proc/{p}/fd/2", "rb") as err:
+                err.seek(size)
+                text = err.read().decode(errors="replace")
+        except OSError as exc:
+            text, cmd = f"(unreadable: {exc})", str(p)
+        parts.append(f"--- pid {p}: {cmd.strip()}\n{text[-tail_chars:]}")
+    return "\n".join(parts)
+
+
+class Hung(subprocess.TimeoutExpired):
+    """A spawned process that did not exit in time, with every stack of its tree."""
+
+    def __init__(self, cmd, timeout, report: str):
+        super().__init__(cmd, timeout)
+        self.report = report
+
+    def __str__(self) -> str:
+        return f"{super().__str__()}; the stacks of its processes:\n{self.report}"
+
+
 def kill_process_group(proc: subprocess.Popen, grace_s: float = 3.0) -> None:
     """SIGINT the process's group, SIGKILL it after ``grace_s``; reap the leader."""
     pgid = proc.pid  # start_new_session=True: the leader's pid is the group id
@@ -85,16 +141,17 @@ def kill_process_group(proc: subprocess.Popen, grace_s: float = 3.0) -> None:
         except (ProcessLookupError, PermissionError):
             pass
 
+    wait = getattr(proc, "plain_wait", proc.wait)  # no stack report while killing
     if proc.poll() is None:
         signal_group(signal.SIGINT)
         try:
-            proc.wait(grace_s)
+            wait(grace_s)
         except subprocess.TimeoutExpired:
             pass
     # the leader may be gone while children of its group live on
     signal_group(signal.SIGKILL)
     try:
-        proc.wait(grace_s)
+        wait(grace_s)
     except subprocess.TimeoutExpired:  # pragma: no cover - unkillable (D state)
         pass
 
@@ -121,6 +178,18 @@ class Spawner:
                 kwargs[name] = captured[name] = f
         proc = subprocess.Popen([str(c) for c in cmd], env=env, start_new_session=True, **kwargs)
         self.procs.append(proc)
+        plain_wait = proc.wait
+
+        def wait(timeout=None):
+            """Popen.wait; on a timeout, the exception carries every stack of the tree
+            (a hung run says where it hangs in the test's failure)."""
+            try:
+                return plain_wait(timeout)
+            except subprocess.TimeoutExpired as exc:
+                raise Hung(exc.cmd, exc.timeout, stack_report(proc.pid)) from None
+
+        proc.plain_wait = plain_wait
+        proc.wait = wait
 
         def reader(f):
             def read() -> str:

@@ -289,7 +289,7 @@ def pid_of(module: str, parent: int) -> int:
     """The pid of the node process running ``module`` under the launcher ``parent``."""
     from pathlib import Path
 
-    from test_signals import descendants  # the one /proc walk of the tests
+    from conftest import descendants  # the one /proc walk of the tests
 
     for pid in descendants(parent):
         try:

@@ -12,30 +12,11 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import python_cmd
+from conftest import descendants, python_cmd
 
 from abgs_ros.io.bag import BagReader
 
 ABGS = ("-m", "abgs_ros.cli")
-
-
-def descendants(pid: int) -> set[int]:
-    """Every live process below ``pid`` (children started in sessions of their own too)."""
-    parents = {}
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                stat = Path(f"/proc/{entry}/stat").read_text()
-            except OSError:
-                continue
-            fields = stat[stat.rindex(")") + 2 :].split()
-            if fields[0] != "Z":
-                parents[int(entry)] = int(fields[1])
-    found, frontier = set(), {pid}
-    while frontier:
-        frontier = {child for child, parent in parents.items() if parent in frontier} - found
-        found |= frontier
-    return found
 
 
 def alive(pids) -> set[int]:
@@ -209,3 +190,22 @@ def test_replay_ends_quietly(spawn, ros_domain, tmp_path, name, signals, status)
     assert proc.poll() is None, proc.err()
     stop_and_check(proc, signals, status)
     assert "error" not in proc.err()
+
+
+def test_sigusr1_prints_a_waiting_nodes_stacks_and_it_carries_on(spawn, ros_domain):
+    """A node that waits (here the plant alone, for the rest of its graph) answers
+    SIGUSR1 with every thread's stack on stderr and keeps waiting; SIGINT still stops it
+    as before.  The launcher sends it to the nodes still running at a run's deadline."""
+    from abgs_ros.ros.tools.launcher import MODULES
+
+    plant = spawn(python_cmd("-m", MODULES["plant"]), env=ros_domain)
+    deadline = time.monotonic() + 30
+    while "plant" not in plant.err() and time.monotonic() < deadline:
+        time.sleep(0.2)  # its first line: it is up and waiting
+    os.kill(plant.pid, signal.SIGUSR1)
+    time.sleep(1.0)
+    assert plant.poll() is None, plant.err()
+    err = plant.err()
+    assert "most recent call first" in err and "plant_node.py" in err, err
+    os.kill(plant.pid, signal.SIGINT)
+    assert plant.wait(timeout=20) == 128 + signal.SIGINT, plant.err()
