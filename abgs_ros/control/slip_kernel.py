@@ -121,7 +121,7 @@ def _curve_row(c, g, has_fit, i):
 @njit(cache=True)
 def _confirmed_row(c, w, curves, row, i, speed, refresh):
     """``row``, or -1 until wheel i's slip has reached its fit's peak lambda* and at least
-    ``C_CONFIRM_PEAK`` (or the fixed target; latched until the fit restarts; 0: off): noisy
+    ``C_CONFIRM_PEAK`` (latched until the fit restarts; 0: off): noisy
     samples from below the peak (the brake ramp) put it anywhere, as low as 1-2 % slip,
     and a wheel regulated there never shows it wrong.  Until then the fixed target takes
     the wheel over it."""
@@ -130,8 +130,7 @@ def _confirmed_row(c, w, curves, row, i, speed, refresh):
     if refresh or w[W_FIT_PEAK, row] == 0.0:
         f = curves[row]
         w[W_FIT_PEAK, row] = curve_peak(f[0], f[1], f[2], f[3], speed, 0.1)[0]
-    needed = min(c[C_TARGET_SLIP], max(w[W_FIT_PEAK, row], c[C_CONFIRM_PEAK]))
-    if w[W_SEEN_SLIP, i] >= needed:
+    if w[W_SEEN_SLIP, i] >= max(w[W_FIT_PEAK, row], c[C_CONFIRM_PEAK]):
         w[W_CONFIRMED, row] = 1.0
         return row
     return -1
