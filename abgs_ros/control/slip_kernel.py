@@ -232,7 +232,7 @@ def _update_loads(c, g, twist, loads):
 @njit(cache=True)
 def _target(c, w, curves, row, i, speed, refresh):
     """Slip target of wheel i: the peak of its curve (or the fixed target), on the
-    friction circle of its lateral slip in integrated mode."""
+    friction circle of its lateral slip in integrated mode; never below C_MIN_PEAK."""
     if row >= 0 and refresh:
         w[W_PEAK_SLIP, i], w[W_PEAK_MU, i] = curve_peak(
             curves[row, 0], curves[row, 1], curves[row, 2], curves[row, 3], speed, w[W_PEAK_SLIP, i]
@@ -247,7 +247,7 @@ def _target(c, w, curves, row, i, speed, refresh):
     sy = w[W_LATERAL_SLIP, i]
     floor = c[C_LATERAL_FLOOR] * peak  # squared as a product: x ** 2 may differ interpreted
     circle = math.sqrt(max(peak * peak - sy * sy, floor * floor))
-    return peak + c[C_LATERAL_REDUCTION] * (circle - peak)
+    return max(peak + c[C_LATERAL_REDUCTION] * (circle - peak), c[C_MIN_PEAK])
 
 
 @njit(cache=True)
