@@ -53,7 +53,8 @@
       # (0.1 holds the wet_mu04 wheels at the fixed target too long: 0.95-0.97)
       peak_confirm_slip: 0.06
       # realistic sensing: no tyre peaks below about 2 % slip (ice at 25-35 m/s: 1.8-1.9 %);
-      # a fit that puts the peak lower is noise, and a target there leaves the wheel unbraked
+      # a fit that puts the peak lower is noise, and a target there (the friction circle
+      # shrinks it further) leaves the wheel unbraked: peak and target are at least this
       min_peak_slip: 0.03
       estimator_min_samples: 10.0
       estimator_update_period_s: 0.005

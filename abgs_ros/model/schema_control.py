@@ -219,7 +219,8 @@ SLIP_SPECS: tuple[ParamSpec, ...] = (
     real(
         "slip.min_peak_slip",
         "-",
-        "surface fit, tone wheels: the fitted peak slip the target uses is at least this",
+        "surface fit, tone wheels: the slip target (and the fitted peak it comes from) is at "
+        "least this",
         0.0,
         0.5,
     ),
