@@ -230,6 +230,28 @@ def _standstill(c, s, u, ax):
 
 
 @njit(cache=True)
+def _references(c, s, u):
+    """Which wheels roll freely (bit i for wheel i): all four once no brake has been on
+    for ``release_hold_s``; while some brake, a wheel released that long once it has
+    spun back up (its acceleration within ``reference_accel_tolerance_mps2`` of the
+    car's)."""
+    released = 0
+    for i in range(4):
+        braked = u[U_TORQUE + i] > c[E_BRAKE_THRESHOLD]
+        s[Z_RELEASED + i] = 0.0 if braked else s[Z_RELEASED + i] + c[E_H]
+        released += s[Z_RELEASED + i] >= c[E_RELEASE_HOLD]
+    if released == 4:
+        return 15.0
+    ax = u[U_AX] - s[Z_BIAS_AX]
+    references = 0.0
+    for i in range(4):
+        spun_up = abs(s[Z_WHEEL_ACCEL + i] - ax) < c[E_REFERENCE_ACCEL]
+        if s[Z_RELEASED + i] >= c[E_RELEASE_HOLD] and spun_up:
+            references += 2.0**i
+    return references
+
+
+@njit(cache=True)
 def estimate_step(c, s, u, refs, out):
     """One control period: (v_x, v_y, r) into ``out``; ``refs`` is scratch for v_i."""
     braking = False
@@ -238,20 +260,8 @@ def estimate_step(c, s, u, refs, out):
     if s[Z_STARTED] == 0.0:
         _start(c, s, u, braking, refs)
     h = c[E_H]
-    references = 0.0  # bit i: wheel i rolls freely
-    released = 0
-    for i in range(4):
-        braked = u[U_TORQUE + i] > c[E_BRAKE_THRESHOLD]
-        s[Z_RELEASED + i] = 0.0 if braked else s[Z_RELEASED + i] + h
-        released += s[Z_RELEASED + i] >= c[E_RELEASE_HOLD]
-    free = released == 4
-    if not free:  # some wheels braked: a released one only once it has spun up
-        ax_seen = u[U_AX] - s[Z_BIAS_AX]
-    for i in range(4):
-        if s[Z_RELEASED + i] >= c[E_RELEASE_HOLD] and (
-            free or abs(s[Z_WHEEL_ACCEL + i] - ax_seen) < c[E_REFERENCE_ACCEL]
-        ):
-            references += 2.0**i
+    references = _references(c, s, u)
+    free = references == 15.0
     alpha = c[E_WHEEL_ALPHA]
     for i in range(4):
         change = alpha * (u[U_OMEGA + i] * c[E_RW] - s[Z_WHEEL + i])
