@@ -1,8 +1,10 @@
 """``abgs compare``: scenarios x modes x sensing models, as a markdown table, JSON and charts.
 
-Each run is :func:`abgs_ros.cli.run_one` into ``OUT/<scenario>-<mode>`` (with more than
-one sensing model, ``OUT/<scenario>-<mode>-<sensing>``); the in-process runs go to a
-pool of ``--jobs`` workers.  ``compare.md`` and ``compare.json`` are written last: their
+A fixed grid on the machinery of ``abgs sweep`` (abgs_ros/sweep/): each run is a
+:class:`~abgs_ros.sweep.worker.Task` that :func:`abgs_ros.cli.run_one` runs into
+``OUT/<scenario>-<mode>`` (with more than one sensing model,
+``OUT/<scenario>-<mode>-<sensing>``); the in-process runs go to the sweep's pool of
+``--jobs`` workers.  ``compare.md`` and ``compare.json`` are written last: their
 presence says the comparison is complete.
 """
 
@@ -13,10 +15,9 @@ import sys
 import time
 from pathlib import Path
 
-from . import shutdown
-from .cli import _fmt, _overrides, ensure_compiled, load_config, run_one
+from .cli import _fmt, _overrides, ensure_compiled, load_config
 from .cliargs import selected_layout
-from .errors import AbgsError, BadInput, Interrupted
+from .errors import AbgsError, BadInput
 from .model.schema import MODES
 from .outputs import TEMPORARY_GLOB, check_writable_dir, write_text_atomic
 
@@ -39,44 +40,17 @@ COMPARE_COLUMNS = (
 )
 
 
-def _compare_job(job):
-    """One run of a comparison; errors come back as values (AbgsError's subclasses
-    take other constructor arguments than their message and do not unpickle)."""
-    files, overrides, scenario, mode, engine, layout, out = job
+def _compare_results(tasks: list, base: dict, workers: int):
+    """The tasks' results as they finish: the sweep's executors (one code path with
+    ``abgs sweep``); a worker killed mid-write leaves its temporary file
+    (outputs.temporary_name), cleared here."""
+    from .sweep.executors import results
+
     try:
-        config = load_config(files, overrides)
-        return run_one(
-            config, scenario, mode, engine, out, write_series=engine == "inprocess", layout=layout
-        )
-    except Interrupted:
-        raise  # the command's to report, not this run's
-    except AbgsError as exc:
-        return {
-            "error": str(exc),
-            "exit_status": exc.exit_status,
-            "scenario": scenario,
-            "mode": mode,
-        }
-
-
-def _compare_results(jobs: list, workers: int):
-    """The jobs' metrics in order; on a stop signal or an error the workers are killed
-    (they die with us anyway: shutdown.worker_init)."""
-    if workers == 1:
-        yield from map(_compare_job, jobs)
-        return
-    import multiprocessing
-
-    pool = multiprocessing.get_context("fork").Pool(workers, initializer=shutdown.worker_init)
-    try:
-        yield from pool.imap(_compare_job, jobs)
-        pool.close()
+        yield from results(tasks, base, workers)
     finally:
-        pool.terminate()
-        pool.join()
-        # a worker killed mid-write leaves its temporary file (outputs.temporary_name)
-        for job in jobs:
-            for temp in Path(job[-1]).glob(TEMPORARY_GLOB):  # the job's out
+        for task in tasks:
+            for temp in Path(task.out).glob(TEMPORARY_GLOB):
                 temp.unlink(missing_ok=True)
 
 
@@ -121,6 +95,9 @@ def _selection(args, config) -> tuple[list[str], list[str], list[str]]:
 
 
 def cmd_compare(args) -> int:
+    from .model.params import load_flat
+    from .sweep.worker import Task, install_base
+
     files = [Path(f) for f in args.params_file] if args.params_file else None
     overrides = _overrides(args.set)
     config = load_config(files, overrides)
@@ -128,24 +105,29 @@ def cmd_compare(args) -> int:
     scenarios, modes, sensing = _selection(args, config)
     out = Path(args.out) if args.out else Path("runs") / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
     check_writable_dir(out)
-    jobs = [
-        (
-            files,
-            {**overrides, "sensing.model": model},
+    base = load_flat(files, overrides)
+    for model in sensing:  # each sensing model's configuration is valid, before any run
+        load_config(flat={**base, "sensing.model": model})
+    digest = install_base(base)
+    # the fixed grid: scenarios x modes x sensing models, each run into its directory
+    grid = [(s, m, model) for s in scenarios for m in modes for model in sensing]
+    tasks = [
+        Task(
+            i,
+            f"{s}-{m}-{model}",
             s,
             m,
+            (("sensing.model", model),),
+            digest,
+            str(out / (f"{s}-{m}" if len(sensing) == 1 else f"{s}-{m}-{model}")),
             args.engine,
             layout,
-            out / (f"{s}-{m}" if len(sensing) == 1 else f"{s}-{m}-{model}"),
         )
-        for s in scenarios
-        for m in modes
-        for model in sensing
+        for i, (s, m, model) in enumerate(grid)
     ]
-    for model in sensing:  # each sensing model's configuration is valid, before any run
-        load_config(files, {**overrides, "sensing.model": model})
     ensure_compiled(lambda text: print(text, file=sys.stderr, flush=True))  # before the workers
-    rows = _run_all(jobs, 1 if args.engine == "graph" else max(1, min(args.jobs, len(jobs))))
+    workers = 1 if args.engine == "graph" else max(1, min(args.jobs, len(tasks)))
+    rows = _run_all(tasks, base, workers)
     table = markdown_table(rows)
     charts = []
     try:
@@ -164,20 +146,21 @@ def cmd_compare(args) -> int:
     return 0
 
 
-def _run_all(jobs: list, workers: int) -> list[dict]:
-    """Every job's metrics in order, with a progress line on a terminal; the first
-    failed run ends the comparison with its error."""
-    rows: list[dict] = []
+def _run_all(tasks: list, base: dict, workers: int) -> list[dict]:
+    """Every task's metrics in the grid's order, with a progress line on a terminal; the
+    first failed run ends the comparison with its error."""
+    rows: list[dict | None] = [None] * len(tasks)
     show = sys.stderr.isatty()
-    for i, metrics in enumerate(_compare_results(jobs, workers), 1):
-        if "error" in metrics:
-            failure = AbgsError(f"{metrics['scenario']}/{metrics['mode']}: {metrics['error']}")
-            failure.exit_status = metrics["exit_status"]
+    for i, result in enumerate(_compare_results(tasks, base, workers), 1):
+        if result["error"] is not None:
+            task = tasks[result["index"]]
+            failure = AbgsError(f"{task.scenario}/{task.mode}: {result['error']}")
+            failure.exit_status = result["exit_status"]
             raise failure
-        rows.append(metrics)
+        rows[result["index"]] = result["metrics"]
         if show:
-            sys.stderr.write(f"\r{i}/{len(jobs)} runs done")
+            sys.stderr.write(f"\r{i}/{len(tasks)} runs done")
             sys.stderr.flush()
     if show:
         sys.stderr.write("\n")
-    return rows
+    return [r for r in rows if r is not None]

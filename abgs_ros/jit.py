@@ -34,6 +34,8 @@ KERNEL_SOURCES = (
     "control/slip_kernel.py",
     "model/sensors.py",
     "control/speed_estimator.py",
+    "sim/oracle.py",
+    "sim/metrics.py",
 )
 
 

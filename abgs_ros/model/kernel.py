@@ -424,6 +424,21 @@ def advance(y0, command, steer_rad, period_s, p, road):
 
 
 @njit(cache=True)
+def advance_diagnosed(y0, command, steer_rad, period_s, p, road, t_max, loads, slip):
+    """:func:`advance` with the command saturated to [0, t_max] first (as Python's
+    ``min(max(c, 0.0), t_max)``), then the new state's :func:`normal_loads` and
+    :func:`true_slip` at the same road-wheel angle into ``loads`` and ``slip``."""
+    held = np.empty(4)
+    for i in range(4):
+        c = 0.0 if command[i] < 0.0 else command[i]
+        held[i] = t_max if c > t_max else c
+    y = advance(y0, held, steer_rad, period_s, p, road)
+    normal_loads(y, p, road, loads)
+    true_slip(y, steer_rad, p, slip)
+    return y
+
+
+@njit(cache=True)
 def true_slip(y, steer_rad, p, out):
     """Longitudinal slip s_x of each wheel (the physics' own value, for diagnostics)."""
     for i in range(4):
@@ -469,6 +484,7 @@ def warm_up() -> None:
     normal_loads(y, p, road, out)
     derivative(y, command, 0.0, p, road, np.empty(STATE_SIZE), np.empty((FORCE_ROWS, 2)))
     advance(y, command, 0.0, 1e-3, p, road)
+    advance_diagnosed(y, command, 0.0, 1e-3, p, road, 1.0, out, np.empty(4))
     true_slip(y, 0.0, p, out)
     instant_slips(y, 0.0, p, np.empty((4, 2)))
     _warm = True

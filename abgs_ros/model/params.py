@@ -79,6 +79,7 @@ __all__ = [
     "parse_override",
     "read_parameter_file",
     "spec_for",
+    "with_overrides",
 ]
 
 #: a parameter file is a few kB; anything this big is a wrong path, refused before reading
@@ -256,11 +257,21 @@ def load_flat(
     flat: dict[str, Any] = {}
     for path in [*default_config_files(), *(files or [])]:
         flat.update(read_parameter_file(Path(path)))
-    for key, value in (overrides or {}).items():
-        if key not in flat and spec_for(key) is None:
+    return with_overrides(flat, overrides)
+
+
+def with_overrides(
+    flat: Mapping[str, Any], overrides: Mapping[str, Any] | Iterable[tuple[str, Any]] | None
+) -> dict[str, Any]:
+    """A copy of ``flat`` with ``overrides`` set; a key neither has nor any spec names is
+    a ConfigError (``abgs sweep`` lays each run's values on one loaded base this way)."""
+    out = dict(flat)
+    pairs = overrides.items() if isinstance(overrides, Mapping) else (overrides or ())
+    for key, value in pairs:
+        if key not in out and spec_for(key) is None:
             raise ConfigError(key, "unknown parameter; see config/*.yaml for the keys")
-        flat[key] = value
-    return flat
+        out[key] = value
+    return out
 
 
 def load_config(

@@ -224,6 +224,7 @@ class VehicleModel:
         self.road_array = road.as_array()
         self._loads = np.empty(4)
         self._slip = np.empty(4)
+        self._last_state: tuple[list[float], np.ndarray] | None = None  # advance_diagnosed's
         kernel.warm_up()
 
     # ------------------------------------------------------------------ loads
@@ -288,6 +289,35 @@ class VehicleModel:
             self.parameters,
             self.road_array,
         ).tolist()
+
+    def advance_diagnosed(
+        self,
+        y: Sequence[float],
+        brake_command_nm: Sequence[float],
+        steer_rad: float,
+        period_s: float,
+    ) -> tuple[list[float], tuple[float, float, float, float], list[float]]:
+        """:meth:`advance`, and the new state's :meth:`normal_loads` and
+        :meth:`true_slip` at ``steer_rad``, in one call (the same numbers).  The
+        state list this returned last is not converted again (states are replaced,
+        never changed in place)."""
+        last = self._last_state
+        y_array = last[1] if last is not None and last[0] is y else np.asarray(y, np.float64)
+        y_new = kernel.advance_diagnosed(
+            y_array,
+            np.asarray(brake_command_nm, dtype=np.float64),
+            float(steer_rad),
+            period_s,
+            self.parameters,
+            self.road_array,
+            self.t_max,
+            self._loads,
+            self._slip,
+        )
+        fl, fr, rl, rr = self._loads.tolist()
+        state = y_new.tolist()
+        self._last_state = (state, y_new)
+        return state, (fl, fr, rl, rr), self._slip.tolist()
 
     # --------------------------------------------------------------- helpers
     def initial_state(

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from ..jit import njit
 from ..model.params import Config
 from .oracle import ideal_stop_for, oracle_stop
 from .scenario import Driver
@@ -24,19 +25,78 @@ from .timeseries import TimeSeries
 
 def _distance_to_polyline(points: np.ndarray, line: np.ndarray, window: int = 200) -> np.ndarray:
     """For each point i, the distance to the polyline ``line`` near vertex i (+- window)."""
-    out = np.empty(len(points))
+    return _polyline_distances(
+        np.ascontiguousarray(points, dtype=np.float64),
+        np.ascontiguousarray(line, dtype=np.float64),
+        window,
+    )
+
+
+#: segments per bounding box of :func:`_polyline_distances`
+_BOX_SEGMENTS = 16
+
+
+@njit(cache=True)
+def _segments_nearest(px, py, line, lo, hi, best, best_sq):
+    """(distance, squared distance) of the nearest of segments ``lo`` .. ``hi - 1`` of
+    ``line`` to (px, py), or of the ``best`` so far.  The squared distance picks the
+    candidates, hypot (as numpy's) gives the value: only a segment within a rounding
+    error of the nearest can hold it."""
+    for k in range(lo, hi):
+        ax, ay = line[k, 0], line[k, 1]
+        abx, aby = line[k + 1, 0] - ax, line[k + 1, 1] - ay
+        denom = max(abx * abx + aby * aby, 1e-300)
+        u = min(max(((px - ax) * abx + (py - ay) * aby) / denom, 0.0), 1.0)
+        dx, dy = px - (ax + abx * u), py - (ay + aby * u)
+        sq = dx * dx + dy * dy
+        if sq <= best_sq * (1.0 + 1e-9):
+            best = min(best, np.hypot(dx, dy))
+            best_sq = min(best_sq, sq)
+    return best, best_sq
+
+
+@njit(cache=True)
+def _polyline_distances(points, line, window):
+    """:func:`_distance_to_polyline`, compiled: per point the nearest of the segments
+    ``line[lo:hi]`` to ``line[lo+1:hi+1]`` (each point projected, clipped to it).  The
+    segments go in boxes of _BOX_SEGMENTS: the box of the point's own vertex first,
+    then every box that could hold a nearer segment (a box farther than the nearest
+    so far, by more than rounding, holds none); the result is that of trying all."""
     n = len(line)
-    for i, p in enumerate(points):
+    size = _BOX_SEGMENTS
+    boxes = np.empty((max((n - 1 + size - 1) // size, 1), 4))  # x min, x max, y min, y max
+    for b in range(len(boxes)):
+        first, last = b * size, min(b * size + size, n - 1)  # its vertices, both ends
+        boxes[b, 0] = boxes[b, 1] = line[min(first, n - 1), 0]
+        boxes[b, 2] = boxes[b, 3] = line[min(first, n - 1), 1]
+        for k in range(first, last + 1):
+            boxes[b, 0] = min(boxes[b, 0], line[k, 0])
+            boxes[b, 1] = max(boxes[b, 1], line[k, 0])
+            boxes[b, 2] = min(boxes[b, 2], line[k, 1])
+            boxes[b, 3] = max(boxes[b, 3], line[k, 1])
+    out = np.empty(len(points))
+    for i in range(len(points)):
+        px, py = points[i, 0], points[i, 1]
         lo, hi = max(0, i - window), min(n - 1, i + window)
-        a, b = line[lo:hi], line[lo + 1 : hi + 1]
-        if len(a) == 0:
-            out[i] = float(np.hypot(*(p - line[min(i, n - 1)])))
+        if hi <= lo:
+            j = min(i, n - 1)
+            out[i] = np.hypot(px - line[j, 0], py - line[j, 1])
             continue
-        ab = b - a
-        denom = np.maximum((ab * ab).sum(axis=1), 1e-300)
-        u = np.clip(((p - a) * ab).sum(axis=1) / denom, 0.0, 1.0)
-        nearest = a + ab * u[:, None]
-        out[i] = float(np.min(np.hypot(*(p - nearest).T)))
+        own = min(max(i, lo), hi - 1) // size
+        best, best_sq = _segments_nearest(
+            px, py, line, max(lo, own * size), min(hi, own * size + size), np.inf, np.inf
+        )
+        for b in range(lo // size, (hi - 1) // size + 1):
+            if b == own:
+                continue
+            dx = max(boxes[b, 0] - px, 0.0, px - boxes[b, 1])
+            dy = max(boxes[b, 2] - py, 0.0, py - boxes[b, 3])
+            if dx * dx + dy * dy > best_sq * (1.0 + 1e-6):
+                continue
+            best, best_sq = _segments_nearest(
+                px, py, line, max(lo, b * size), min(hi, b * size + size), best, best_sq
+            )
+        out[i] = best
     return out
 
 

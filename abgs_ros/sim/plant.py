@@ -59,6 +59,8 @@ class PlantSession:
         # sensors() is asked (the sensor models have state and noise)
         self._measured: tuple[int, Measurement] | None = None
         self.last_correction_rad = 0.0
+        #: (step, road-wheel angle, loads, slips) of the state advance() made
+        self._diagnosed: tuple | None = None
         self._previous = (self.state[VX], self.state[VY], self.state[R])
         self.stopped = False
         self.time_limit_s = min(sc.duration_s, config.sim.max_duration_s)
@@ -132,11 +134,14 @@ class PlantSession:
 
     def add_diagnostics(self, sensors: Sensors) -> Sensors:
         y = self.state
-        sensors.normal_loads = list(self.model.normal_loads(y))
+        steer = sensors.steering_angle + self.last_correction_rad
+        known = self._diagnosed
+        if known is not None and known[0] == self.step_index and known[1] == steer:
+            sensors.normal_loads, sensors.true_slip = list(known[2]), known[3]
+        else:
+            sensors.normal_loads = list(self.model.normal_loads(y))
+            sensors.true_slip = self.model.true_slip(y, steer)
         sensors.applied_torque = [y[TORQUE + i] for i in range(4)]
-        sensors.true_slip = self.model.true_slip(
-            y, sensors.steering_angle + self.last_correction_rad
-        )
         sensors.suspension = list(y[Z:STATE_SIZE])
         return sensors
 
@@ -149,10 +154,12 @@ class PlantSession:
         self._previous = (y[VX], y[VY], y[R])
         self.last_correction_rad = float(steering_correction_rad)
         delta = self.driver.steering_angle_rad + self.last_correction_rad
-        self.state = self.model.advance(
+        # the new state's loads and slips come with it (add_diagnostics reads them)
+        self.state, loads, slip = self.model.advance_diagnosed(
             y, [float(c) for c in brake_torque_nm], delta, self.period_s
         )
         self.step_index += 1
+        self._diagnosed = (self.step_index, delta, loads, slip)
         sc = self.scenario
         speed = math.hypot(self.state[VX], self.state[VY])
         if sc.brakes and self.time_s > sc.brake_onset_s and speed < self.config.sim.stop_speed_mps:

@@ -125,7 +125,8 @@ class Stepper:
     """One controller stage's computation: ``step(inputs) -> outputs`` on plain values.
 
     ``after_publish`` is work that may wait until the outputs are on their way (the
-    slip controller's surface learning); the in-process engine calls it right away.
+    slip controller's surface learning); the node calls it after publishing, the
+    in-process engine leaves it to the stage's next step (:meth:`StepValues.run`).
     """
 
     def __init__(
@@ -196,15 +197,16 @@ class StepValues:
         self.previous, self.current = self.current, dict(sensed)
 
     def inputs(self, stage: Stage) -> dict:
-        got = {}
-        for i in stage.inputs:
-            source = self.current if i.lag == 0 else self.previous
-            got[i.topic] = source.get(i.topic, i.before_start)
-        return got
+        current, previous = self.current, self.previous
+        return {
+            i.topic: (current if i.lag == 0 else previous).get(i.topic, i.before_start)
+            for i in stage.inputs
+        }
 
     def run(self, stepper: Stepper) -> dict:
+        """One stage's step.  Its ``after_publish`` is left to the stage's next step,
+        which does that work first if nobody has (SlipController.step learns first
+        thing): the same numbers, one call fewer per step."""
         outputs = stepper.step(self.inputs(stepper.stage))
         self.current.update(outputs)
-        if stepper.after_publish is not None:
-            stepper.after_publish()
         return outputs

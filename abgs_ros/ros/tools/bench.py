@@ -7,7 +7,8 @@ control in each layout (composed, split, processes; ``--repeat`` runs each, the
 median run's figures count): its wall time per lockstep step, the step's ratio to
 the ping-pong, its real-time factor; and the in-process engine's real-time factor.
 ``--transports`` adds the multi-process layouts under each Fast DDS setting that
-docs/design.md section 7 compares.
+docs/design.md section 7 compares.  ``--sweep`` measures ``abgs sweep`` instead: runs
+per second of a Monte Carlo of ABS stops (abgs_ros/sweep/bench.py).
 Ratios measured in one run are what to compare; absolute times on a shared machine
 are noise.
 """
@@ -167,7 +168,10 @@ def main(argv: list[str] | None = None) -> int:
         help="also the split and processes layouts under each Fast DDS setting compared",
     )
     parser.add_argument("--set", action="append", metavar="KEY=VALUE")
+    _sweep_arguments(parser, number)
     args = parser.parse_args(argv)
+    if args.sweep:
+        return _bench_sweep(args)
     unknown = [name for name in args.layouts if name not in LAYOUTS]
     if unknown:
         raise ConfigError(
@@ -206,4 +210,35 @@ def main(argv: list[str] | None = None) -> int:
         for layout, f in per_layout.items():
             print(f"{layout:10} {f['step_us']:11.1f} {f['rtf_1khz']:17.2f}   Fast DDS {name}")
     print(f"in-process real-time factor        {figures['inprocess_rtf']:9.1f}")
+    return 0
+
+
+def _sweep_arguments(parser, number) -> None:
+    from ...cliargs import jobs_arg
+
+    parser.add_argument(
+        "--sweep",
+        action="store_true",
+        help="instead: the runs per second of abgs sweep (a Monte Carlo of ABS stops)",
+    )
+    parser.add_argument(
+        "--sweep-runs",
+        type=number(1, 10_000_000, kind=int),
+        default=200,
+        help="--sweep: how many runs of the SPEC (default 200)",
+    )
+    jobs_arg(parser, "--sweep-jobs", "--sweep: local worker processes")
+    parser.add_argument(
+        "--sweep-spec",
+        metavar="SPEC.yaml",
+        help="--sweep: the SPEC (default config/sweeps/monte_carlo_abs.yaml)",
+    )
+
+
+def _bench_sweep(args) -> int:
+    from ...sweep.bench import measure_sweep, report
+
+    spec = Path(args.sweep_spec) if args.sweep_spec else None
+    figures = measure_sweep(spec, args.sweep_runs, args.sweep_jobs)
+    print(json.dumps(figures) if args.json else report(figures))
     return 0
