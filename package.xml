@@ -28,6 +28,9 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <!-- /diagnostics (io/diagnostics.py) and the 3D view's /markers (io/markers.py) -->
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <!-- share/abgs_ros/config and the .msg files (model/params.py, io/msgdefs.py, launch/) -->
   <exec_depend>ament_index_python</exec_depend>
@@ -49,6 +52,9 @@
        (pip: mcap-ros2-support) on Debian, Ubuntu, Fedora and others; that
        distribution requires mcap>=1.6, so this one key brings both. -->
   <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- abgs run and replay, live (io/live.py), need the Foxglove SDK (foxglove-sdk on PyPI):
+       rosdep has no key for it, so it is a pip dependency (README.md "Watch it live",
+       requirements.txt); nothing else imports it. -->
 
   <!-- tests (test/): pytest; scipy for reference solutions (test_accuracy.py and
        others), python-control for the tuning tests (skipped without it: no rosdep

@@ -15,7 +15,15 @@ import time
 from pathlib import Path
 
 from . import shutdown
-from .cliargs import DEFAULT_LAYOUT, Parser, layout_arg, name_list, number, selected_layout
+from .cliargs import (
+    DEFAULT_LAYOUT,
+    Parser,
+    layout_arg,
+    live_args,
+    name_list,
+    number,
+    selected_layout,
+)
 from .errors import AbgsError, BadInput, Interrupted, RunFailed, io_error
 from .exit_status import FAILED, INTERRUPTED
 from .model.schema import MODES  # light: math and dataclasses only
@@ -115,19 +123,21 @@ def run_one(
     write_series: bool = True,
     namespace: str | None = None,
     layout: str = DEFAULT_LAYOUT,
+    live: dict | None = None,
 ) -> dict:
     """Run one scenario in one mode; write metrics.json (and the series or bag) to ``out``,
     which no other run may use meanwhile (outputs.DirectoryLock).  ``namespace`` and
-    ``layout``: the graph engine's (ros/tools/launcher.py)."""
+    ``layout``: the graph engine's (ros/tools/launcher.py); ``live``: the live view
+    (:func:`live_options`)."""
     import contextlib
 
     config.scenario(scenario)  # validates the name before anything starts
     graph = {"namespace": namespace, "layout": layout}
     with DirectoryLock(out, "run") if out is not None else contextlib.nullcontext():
-        return _run_one(config, scenario, mode, engine, out, progress, write_series, graph)
+        return _run_one(config, scenario, mode, engine, out, progress, write_series, graph, live)
 
 
-def _run_one(config, scenario, mode, engine, out, progress, write_series, graph) -> dict:
+def _run_one(config, scenario, mode, engine, out, progress, write_series, graph, live=None):
     from .sim.metrics import compute_metrics
 
     # here, once: the graph's nodes and compare's workers then load them from the cache
@@ -138,6 +148,10 @@ def _run_one(config, scenario, mode, engine, out, progress, write_series, graph)
         def say(text: str) -> None:
             print(f"abgs: {text}", file=sys.stderr, flush=True)
 
+        if live is not None:
+            from .ros.tools.launcher import watching
+
+            graph["watch"] = watching(live["address"], live["wait_s"], live["pace"])
         return run_graph(
             config,
             scenario,
@@ -146,9 +160,7 @@ def _run_one(config, scenario, mode, engine, out, progress, write_series, graph)
             log=say if progress is not None else None,
             **graph,
         )
-    from .sim.engine import run_inprocess
-
-    result = run_inprocess(config, scenario, mode, progress)
+    result = _run_inprocess(config, scenario, mode, progress, live)
     metrics = compute_metrics(config, scenario, mode, engine, result.series, result.wall_time_s)
     metrics["fallbacks"] = result.fallbacks
     metrics["messages"] = {}
@@ -173,6 +185,57 @@ def _run_one(config, scenario, mode, engine, out, progress, write_series, graph)
     return metrics
 
 
+def _run_inprocess(config, scenario, mode, progress, live):
+    """The in-process engine, with its live view when ``live`` asks for one."""
+    from .sim.engine import run_inprocess
+
+    if live is None:
+        return run_inprocess(config, scenario, mode, progress)
+    if live["address"] is None:  # --pace alone
+        from .sim.pacing import PaceOnly
+
+        paced = PaceOnly(live["pace"], config.sim.control_period_s)
+        return run_inprocess(config, scenario, mode, progress, watch=paced)
+    from .io.live_run import InprocessLive
+
+    watch = InprocessLive(config, scenario, mode, live["address"], live["wait_s"], live["pace"])
+    try:
+        watch.start()
+        result = run_inprocess(config, scenario, mode, progress, watch=watch)
+        watch.finish(result.series, result.wall_time_s)
+    finally:
+        watch.close()  # idempotent: a failed run still closes the port
+    return result
+
+
+# ------------------------------------------------------------ abgs run --live
+def live_arguments(p) -> None:
+    """``--live [HOST:PORT]``, ``--live-wait S``, ``--pace R`` of ``abgs run``."""
+    live_args(p)
+    p.add_argument(
+        "--pace",
+        type=number(0.0, 1e6),
+        metavar="R",
+        help="hold the run to R x wall time (default with --live: 1.0, real time; "
+        "without: 0, as fast as possible); changes no number of the run",
+    )
+
+
+def live_options(args) -> dict | None:
+    """The live view asked for (its port checked now: a busy one is one line, exit 1)."""
+    pace = args.pace if args.pace is not None else (1.0 if args.live else 0.0)
+    if args.live is None:
+        if args.live_wait:
+            raise UsageError("--live-wait: applies with --live only")
+        return None if pace == 0 else {"address": None, "wait_s": 0.0, "pace": pace}
+    from .io.live import address_line, check_free
+
+    check_free(*args.live)
+    if args.engine == "graph":  # the recorder's server says it in its log; here too
+        print(address_line(*args.live), file=sys.stderr, flush=True)
+    return {"address": args.live, "wait_s": args.live_wait, "pace": pace}
+
+
 # ----------------------------------------------------------------- commands
 def cmd_run(args) -> int:
     config = _config(args)
@@ -194,6 +257,7 @@ def cmd_run(args) -> int:
         progress,
         namespace=getattr(args, "namespace", None),
         layout=layout,
+        live=live_options(args),
     )
     if progress:
         sys.stderr.write("\n")
@@ -272,6 +336,7 @@ def build_parser() -> argparse.ArgumentParser:
         "/abgs_<hex> per run, so runs on one domain never mix; '/' for none)",
     )
     layout_arg(p)
+    live_arguments(p)
     config_args(p)
     p.set_defaults(func=cmd_run)
 
@@ -317,6 +382,7 @@ FORWARDED = {
     "tune": ("abgs_ros.control.tuning", "Ziegler-Nichols / relay tuning of the slip PID"),
     "topic": ("abgs_ros.ros.tools.topic_tool", "topic list | topic echo TOPIC"),
     "bench": ("abgs_ros.ros.tools.bench", "performance figures"),
+    "sweep": ("abgs_ros.sweep.command", "parameter grids and Monte Carlo: a Parquet table"),
 }
 
 

@@ -85,6 +85,18 @@ LAYOUT_NAMES = ("composed", "split", "processes")
 DEFAULT_LAYOUT = LAYOUT_NAMES[0]
 
 
+def jobs_arg(p, flag: str = "--jobs", help: str = "local worker processes") -> None:
+    """``--jobs N``: worker processes, 1 to 4096, default the cores."""
+    import os
+
+    p.add_argument(
+        flag,
+        type=number(1, 4096, kind=int),
+        default=os.cpu_count() or 1,
+        help=f"{help} (default: the cores)",
+    )
+
+
 def layout_arg(p) -> None:
     p.add_argument(
         "--layout",
@@ -103,3 +115,28 @@ def selected_layout(args) -> str:
 
         raise BadInput(f"--layout {args.layout}: applies to --engine graph only")
     return args.layout or DEFAULT_LAYOUT
+
+
+def live_args(p, what: str = "the run") -> None:
+    """``--live [HOST:PORT]`` and ``--live-wait S`` (io/live.py) of ``abgs run`` and
+    ``abgs replay``."""
+    from .io.live import DEFAULT_ADDRESS, parse_address
+
+    p.add_argument(
+        "--live",
+        nargs="?",
+        const=DEFAULT_ADDRESS,
+        type=parse_address,
+        metavar="HOST:PORT",
+        help=f"stream {what} to Foxglove over WebSocket (default {DEFAULT_ADDRESS}: "
+        "loopback; another address only when named)",
+    )
+    p.add_argument(
+        "--live-wait",
+        type=number(0.0, 86400.0),
+        default=0.0,
+        metavar="S",
+        help="with --live: hold the start until a viewer subscribed to every channel, and "
+        "the end until it left, at most S seconds each (then a start fails); 0 (default): "
+        "start at once",
+    )

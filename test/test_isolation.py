@@ -12,6 +12,7 @@ import pytest
 from conftest import python_cmd
 from test_graph import physics  # what a graph run must share with the in-process one
 
+from abgs_ros.io.runbag import STEP_TOPICS
 from abgs_ros.model.params import load_config
 from abgs_ros.ros.tools.launcher import MODULES
 from abgs_ros.sim.engine import run_inprocess
@@ -75,11 +76,18 @@ def test_three_graphs_on_one_domain_give_their_solo_numbers(spawn, ros_domain, t
         metrics = json.loads((tmp_path / scenario / "metrics.json").read_text())
         assert physics(metrics) == physics(reference(scenario, mode)), layout
         steps = metrics["steps"]
-        once = ("/diagnostics/events", "/diagnostics/run_status", "/diagnostics/run_config")
-        per_step = {n: k for n, k in metrics["messages"].items() if n not in once}
+        per_step = per_step_counts(metrics)
         assert set(per_step.values()) == {steps}, metrics["messages"]
         exact.append(metrics["namespace"])
     assert exact and len(set(exact)) == len(exact)  # each in a namespace of its own
+
+
+def per_step_counts(metrics: dict) -> dict:
+    """metrics.json's message counts of the topics that carry one message per step (the
+    contract says which: not the status topics, /diagnostics or the 20 Hz markers)."""
+    names = {topic for topic, _ in STEP_TOPICS}
+    assert names <= metrics["messages"].keys(), metrics["messages"]  # none went missing
+    return {n: k for n, k in metrics["messages"].items() if n in names}
 
 
 def exact_or_honest(status: int, err: str, out, scenario: str, mode: str, overrides=None):
@@ -89,8 +97,7 @@ def exact_or_honest(status: int, err: str, out, scenario: str, mode: str, overri
     if status == 0:
         metrics = json.loads((out / "metrics.json").read_text())
         assert physics(metrics) == physics(reference(scenario, mode, overrides))
-        once = ("/diagnostics/events", "/diagnostics/run_status", "/diagnostics/run_config")
-        per_step = {n: k for n, k in metrics["messages"].items() if n not in once}
+        per_step = per_step_counts(metrics)
         assert set(per_step.values()) == {metrics["steps"]}, metrics["messages"]
         return None
     assert status == 1, err
@@ -240,8 +247,7 @@ def test_a_stray_node_cannot_join_a_new_run(spawn, ros_domain, tmp_path):
     if status == 0:
         metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
         assert physics(metrics) == physics(reference("straight_dry", "abs"))
-        once = ("/diagnostics/events", "/diagnostics/run_status", "/diagnostics/run_config")
-        per_step = {n: k for n, k in metrics["messages"].items() if n not in once}
+        per_step = per_step_counts(metrics)
         assert set(per_step.values()) == {metrics["steps"]} and not metrics["events"]
         # still waiting for a plant, or refused once it saw the graph; never joined
         assert stray.poll() in (None, 1), stray.err()

@@ -6,7 +6,12 @@ messages a step, so writing in the stepping thread would cost half the step.  Th
 sink keeps the recorder's own work to taking the bytes off the wire: it collects them
 and hands each batch through a pipe to ``python -m abgs_ros.io.bag_sink``, which runs
 the one BagWriter on the other core (as rosbag2's recorder writes from a thread of
-its own).  The bag is the same bag, byte for byte.
+its own).  The bag is the same bag, byte for byte.  With view options (io/run_tee.py)
+the helper writes through a RunTee: the markers, and the live server of ``--live``,
+then cost the lockstep's thread nothing; without a directory it writes no bag and
+serves the in-process engine's live view (:meth:`BagSink.send_rows`).  The helper
+takes requests on a thread of its own, looking every :data:`READ_EVERY_S`, so that a
+sender never waits on a full pipe and is not woken off its core by each write.
 
 Failures come back as they happened: the helper reports an ``OSError`` (a full disk,
 a read-only directory) with its errno, strerror and path, and the sink raises it at
@@ -25,6 +30,8 @@ import pickle
 import signal
 import subprocess
 import sys
+import time
+from array import array
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
@@ -38,10 +45,17 @@ ANSWER_TIMEOUT_S = 120.0
 class BagSink:
     """The recorder's end: the BagWriter calls it needs, and :meth:`send`."""
 
-    def __init__(self, directory: str | os.PathLike[str], overwrite: bool = False):
+    def __init__(
+        self,
+        directory: str | os.PathLike[str] | None,
+        overwrite: bool = False,
+        view=None,
+    ):
+        """``directory`` None: no bag, only what ``view`` (a run_tee.ViewOptions) adds:
+        the in-process engine's live view (:meth:`send_rows`)."""
         from .. import shutdown
 
-        self.directory = Path(directory)
+        self.directory = Path(directory) if directory is not None else Path("(no bag)")
         to_child_r, to_child_w = os.pipe()
         from_child_r, from_child_w = os.pipe()
         self._proc = subprocess.Popen(
@@ -55,15 +69,18 @@ class BagSink:
         )
         os.close(to_child_r)
         os.close(from_child_w)
+        self._pipe_bytes = _widen(to_child_w)
         self._out = Connection(to_child_w, readable=False)
         self._in = Connection(from_child_r, writable=False)
         self._topics: dict[str, int] = {}
         # (topic index, first log time, log time step, messages)
         self._batch: list[tuple[int, int, int, list[bytes]]] = []
         self._closed = False
-        answer = self._call(("open", str(self.directory), overwrite))
-        self.mcap_path = Path(answer["mcap_path"])
-        self.metadata_path = Path(answer["metadata_path"])
+        self._view_wait_s = 0.0 if view is None else view.wait_s
+        bag = None if directory is None else str(self.directory)
+        answer = self._call(("open", bag, overwrite, view))
+        self.mcap_path = Path(answer.get("mcap_path", ""))
+        self.metadata_path = Path(answer.get("metadata_path", ""))
 
     # -- the pipe
 
@@ -93,6 +110,10 @@ class BagSink:
             raise BagError(f"the bag writer process for {self.directory} died") from None
         if "errno" in answer:
             raise OSError(answer["errno"], answer["strerror"], answer["filename"])
+        if "live_error" in answer:  # the live server's own one line (a busy port)
+            from .live import LiveError
+
+            raise LiveError(answer["live_error"])
         if "error" in answer:
             raise BagError(answer["error"])
         return answer
@@ -114,6 +135,33 @@ class BagSink:
     def write_many(self, topic: str, messages: list, first_log_time_ns: int, step_ns: int) -> None:
         """Queue messages of one topic at log times ``first + i * step``."""
         self._batch.append((self._topics[topic], first_log_time_ns, step_ns, messages))
+
+    def send_rows(
+        self, first_step: int, count: int, values: bytes, period_ns: int, wait: bool = True
+    ) -> bool:
+        """``count`` series rows of steps ``first_step``... as float64 bytes, row after row:
+        the helper makes the graph's messages of them (io/runbag.py step_messages) and
+        writes those (the in-process live view).  Without ``wait``, rows that would not
+        fit into the pipe now are not sent (False): the stepping thread then never waits
+        for a helper that is behind."""
+        self._raise_reported()
+        if not wait and _queued(self._out) > self._pipe_bytes // 2:
+            return False  # SEND_ROWS_MAX rows fit into the other half
+        request = pickle.dumps(
+            ("rows", first_step, count, values, period_ns), pickle.HIGHEST_PROTOCOL
+        )
+        try:
+            self._out.send_bytes(request)
+        except OSError:
+            self._raise_reported(wait_s=1.0)
+            raise BagError(f"the bag writer process for {self.directory} died") from None
+        return True
+
+    def wait_for_viewer(self) -> None:
+        """Until the helper's live server has a viewer on every channel (see RunTee)."""
+        self._post(("wait_viewer",))
+        if self._answer(self._view_wait_s + ANSWER_TIMEOUT_S) is None:
+            raise BagError(f"the bag writer process for {self.directory} did not answer")
 
     def send(self) -> None:
         """Hand the queued messages to the helper (and raise what it reported)."""
@@ -140,29 +188,102 @@ class BagSink:
             self._in.close()
 
 
-def _serve(requests: Connection, answers: Connection) -> int:
-    """The helper's loop: one BagWriter, driven by the recorder's requests."""
+#: how often the helper looks for requests [s]
+READ_EVERY_S = 0.005
+#: the pipe to the helper holds this much (Linux's default limit for a pipe's size)
+PIPE_BYTES = 1 << 20
+#: rows of one :meth:`BagSink.send_rows` at most (about 450 kB: less than half a pipe)
+SEND_ROWS_MAX = 800
+
+
+def _widen(fd: int) -> int:
+    """Make the pipe hold :data:`PIPE_BYTES` if the system allows; returns its size."""
+    import fcntl
+
+    try:
+        return fcntl.fcntl(fd, fcntl.F_SETPIPE_SZ, PIPE_BYTES)
+    except (OSError, AttributeError):
+        return 65536  # Linux's default
+
+
+def _queued(connection: Connection) -> int:
+    """Bytes written to the pipe that the helper has not read yet."""
+    import fcntl
+    import struct
+    import termios
+
+    raw = fcntl.ioctl(connection.fileno(), termios.FIONREAD, b"\0\0\0\0")
+    return struct.unpack("i", raw)[0]
+
+
+def _requests(requests: Connection):
+    """The recorder's requests as they come, read on a thread of their own: a helper
+    that is busy writing never leaves the pipe full, so the sender never waits."""
+    import queue
+    import threading
+
+    pending: queue.SimpleQueue = queue.SimpleQueue()
+
+    def read() -> None:
+        try:
+            while True:
+                # a look every READ_EVERY_S, not a wake-up per write: a reader woken by
+                # each write takes the writer's core from it for a moment
+                while not requests.poll(0):
+                    time.sleep(READ_EVERY_S)
+                pending.put(pickle.loads(requests.recv_bytes()))
+        except (EOFError, OSError):
+            pending.put(None)
+
+    threading.Thread(target=read, daemon=True).start()
+    while True:
+        request = pending.get()
+        if request is None:
+            return
+        yield request
+
+
+def _open(request):
+    """The writer an "open" request asks for: a BagWriter, wrapped in a RunTee when the
+    request has view options (markers, live server), or a RunTee alone (no bag)."""
     from .bag_writer import BagWriter
 
+    _, directory, overwrite, view = request
+    writer = BagWriter(directory, overwrite=overwrite) if directory is not None else None
+    if view is None:
+        return writer
+    from .run_tee import RunTee
+
+    if view.background:
+        os.nice(19)
+
+    try:
+        return RunTee(writer, view)
+    except BaseException:
+        if writer is not None:
+            writer.close({"abgs_status": "failed"})
+        raise
+
+
+def _serve(requests: Connection, answers: Connection) -> int:
+    """The helper's loop: one BagWriter (or RunTee), driven by the recorder's requests."""
     writer = None
     names: list[str] = []
 
     def answer(payload: dict) -> None:
         answers.send_bytes(pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL))
 
-    while True:
-        try:
-            request = pickle.loads(requests.recv_bytes())
-        except EOFError:  # the recorder left without closing: a bag that says so
-            if writer is not None:
-                writer.close({"abgs_status": "incomplete"})
-            return 1
+    for request in _requests(requests):
         kind = request[0]
         try:
             if kind == "open":
-                writer = BagWriter(request[1], overwrite=request[2])
-                paths = {"mcap_path": writer.mcap_path, "metadata_path": writer.metadata_path}
-                answer({key: str(path) for key, path in paths.items()})
+                writer = _open(request)
+                paths = {
+                    key: str(getattr(writer, key))
+                    for key in ("mcap_path", "metadata_path")
+                    if getattr(writer, "writer", writer) is not None
+                }
+                answer(paths)
             elif kind == "topic":
                 writer.add_topic(*request[1:])
                 names.append(request[1])
@@ -170,6 +291,22 @@ def _serve(requests: Connection, answers: Connection) -> int:
             elif kind == "write":
                 for index, first_ns, step_ns, messages in request[1]:
                     writer.write_many(names[index], messages, first_ns, step_ns)
+            elif kind == "rows":
+                from .runbag import step_messages
+
+                _, first, count, values, period_ns = request
+                flat = array("d", values).tolist()
+                width = len(flat) // max(count, 1)
+                rows = [flat[i : i + width] for i in range(0, len(flat), width)]
+                every = writer.idle_every_steps(period_ns)  # no viewer: the markers' steps
+                for k, row in enumerate(rows, start=first):
+                    if every and k % every:
+                        continue
+                    for topic, payload in step_messages(k, row, period_ns):
+                        writer.write(topic, payload, k * period_ns)
+            elif kind == "wait_viewer":
+                writer.wait_for_viewer()
+                answer({})
             elif kind == "close":
                 writer.close(request[1])
                 answer({})
@@ -178,8 +315,17 @@ def _serve(requests: Connection, answers: Connection) -> int:
             answer({"errno": exc.errno, "strerror": exc.strerror, "filename": exc.filename})
             return 1
         except Exception as exc:  # noqa: BLE001 - reported to the recorder, in one line
-            answer({"error": f"{type(exc).__name__}: {exc}"})
+            from .live import LiveError
+
+            if isinstance(exc, LiveError):
+                answer({"live_error": str(exc)})
+            else:
+                answer({"error": f"{type(exc).__name__}: {exc}"})
             return 1
+    # the recorder left without closing: a bag that says so
+    if writer is not None:
+        writer.close({"abgs_status": "incomplete"})
+    return 1
 
 
 def main(argv: list[str]) -> int:

@@ -168,3 +168,26 @@ def message_definition(type_name: str) -> MessageDefinition:
         return "".join(out)
 
     return MessageDefinition(root, "ros2msg", append(root, _MAX_DEPTH), _type_hash(root))
+
+
+@functools.cache
+def dict_encoder(type_name: str):
+    """``encode(message: dict) -> bytes``: CDR (little endian, with its header) of a
+    message of ``type_name`` given as nested dicts, by mcap_ros2's serializer for the
+    type's full definition.  For the few messages made seldom (diagnostics, markers);
+    the lockstep's per-step messages have encoders of their own (ros/transport/cdr.py)."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    definition = message_definition(type_name)
+    encode = serialize_dynamic(definition.type_name, definition.text)[definition.type_name]
+
+    def padded(message: dict) -> bytes:
+        # as Fast DDS sends it: the payload zero-padded to a multiple of 4, the padding's
+        # length in the encapsulation options' two low bits (so that the bytes a bag
+        # records off the wire, and a replay's subscribers receive, are these bytes)
+        data = bytearray(encode(message))
+        pad = -len(data) % 4
+        data[3] |= pad
+        return bytes(data + b"\0" * pad)
+
+    return padded

@@ -2,8 +2,9 @@
 
 :func:`write_run_bag` lays out a bag exactly as the recorder node does (the
 per-step topics of ``ros/transport/contract.py``, one message per step with log time
-``k * control_period``, then ``/diagnostics/run_status`` "finished" and the custom
-metadata), encoding each row of a :class:`~abgs_ros.sim.timeseries.TimeSeries` back
+``k * control_period``, then ``/diagnostics/run_status`` "finished", the same as a
+``/diagnostics`` DiagnosticArray, and the custom metadata; the 3D view's ``/markers``
+are left out), encoding each row of a :class:`~abgs_ros.sim.timeseries.TimeSeries` back
 into the messages the plant and the controllers would have published.  Reading it
 back with :func:`abgs_ros.io.bag_series.series_from_bag` gives the same rows.
 
@@ -23,6 +24,7 @@ import numpy as np
 from ..ros.transport import cdr, contract, messages
 from ..sim.timeseries import COLUMNS, TimeSeries
 from .bag import BagWriter, qos_profiles_yaml
+from .diagnostics import RunDiagnostics
 
 
 def _bag_topics(topics) -> tuple[tuple[str, str], ...]:
@@ -32,7 +34,7 @@ def _bag_topics(topics) -> tuple[tuple[str, str], ...]:
 
 #: in the order the recorder writes one step
 STEP_TOPICS = _bag_topics(contract.STEP_TOPICS)
-STATUS_TOPICS = _bag_topics((contract.EVENTS, contract.RUN_STATUS))
+STATUS_TOPICS = _bag_topics((contract.EVENTS, contract.RUN_STATUS, contract.DIAGNOSTICS))
 _HISTORY_DEPTH = contract.LOCKSTEP_HISTORY_DEPTH  # what the recorder offers
 
 
@@ -141,11 +143,11 @@ def write_run_bag(
                 for topic, payload in step_messages(start + i, row, period_ns):
                     writer.write(topic, payload, (start + i) * period_ns)
         status = {"state": "finished", "steps": steps, "sim_time_s": (steps - 1) * period_s}
-        writer.write(
-            "/diagnostics/run_status",
-            encode_string(json.dumps(status)),
-            max(steps - 1, 0) * period_ns,
-        )
+        last_ns = max(steps - 1, 0) * period_ns
+        writer.write("/diagnostics/run_status", encode_string(json.dumps(status)), last_ns)
+        diagnostics = RunDiagnostics("", scenario, mode)
+        diagnostics.state, diagnostics.steps = "finished", steps
+        writer.write("/diagnostics", diagnostics.encode(last_ns), last_ns)
         counts = writer.message_counts()
         writer.close({"abgs_scenario": scenario, "abgs_mode": mode})
     finally:

@@ -53,13 +53,18 @@ def run_inprocess(
     scenario_name: str,
     mode: str,
     progress: Callable[[float, float], None] | None = None,
+    watch=None,
 ) -> RunResult:
-    """Simulate one scenario in one mode; returns the recorded time series."""
+    """Simulate one scenario in one mode; returns the recorded time series.
+
+    ``watch.step(series)`` is called after each step's row is recorded (the live view,
+    io/live_run.py: it sends rows on and paces the run; it reads, never writes)."""
     plant = PlantSession(config, scenario_name)
     ctl = make_controllers(config, scenario_name, mode, plant.driver.understeer_gradient)
     steppers = sched.controller_steppers(ctl)
     stages = [steppers[stage.node] for stage in sched.CONTROLLER_STAGES]
     values = sched.StepValues()
+    acting = tuple(i.topic for i in sched.ACT.inputs)
     series = TimeSeries()
     start = time.perf_counter()
     next_report = 0.0
@@ -77,9 +82,11 @@ def run_inprocess(
             now[sched.SLIP_TARGET],
             now[sched.ESTIMATE],
         )
+        if watch is not None:
+            watch.step(series)
         if plant.finished:
             break
-        plant.advance(*(now[i.topic] for i in sched.ACT.inputs))
+        plant.advance(*(now[topic] for topic in acting))
         if progress is not None and plant.time_s >= next_report:
             progress(plant.time_s, plant.time_limit_s)
             next_report += 0.25

@@ -166,6 +166,22 @@ class TimeSeries:
     def __len__(self) -> int:
         return self._n + len(self._pending)
 
+    @property
+    def stored(self) -> int:
+        """Rows already in the array (the rest wait in a list until the next block)."""
+        return self._n
+
+    def row_bytes(self, start: int, stop: int) -> bytes:
+        """Rows ``start`` to ``stop`` (at most :attr:`stored`) as float64 bytes, row after
+        row: a copy of the array, no float converted (the live view sends these on)."""
+        return np.ascontiguousarray(self._data[:, start:stop].T).tobytes()
+
+    def pending_bytes(self, start: int) -> bytes:
+        """Rows ``start`` (at least :attr:`stored`) to the end, the waiting ones, as
+        float64 bytes row after row, without moving them into the array."""
+        rows = self._pending[start - self._n :]
+        return np.array(rows, dtype=np.float64).tobytes() if rows else b""
+
     def columns(self) -> np.ndarray:
         """The series as one ``(len(COLUMNS), steps)`` array (a view, not a copy)."""
         self._flush()

@@ -18,6 +18,8 @@ from contextlib import contextmanager
 from rclpy.serialization import serialize_message
 
 from ...errors import Interrupted, RunFailed
+from ...io.diagnostics import HEARTBEAT_S, RunDiagnostics
+from ...sim.pacing import Pacer
 from ...sim.plant import PlantSession
 from ...sim.schedule import ACT, SENSE
 from ..transport import contract as c
@@ -63,6 +65,11 @@ EXTRA_PARAMETERS = {
         "wall time a controller may take for one step before the fallback [s]",
     ),
     "plant.startup_timeout_s": (60.0, "wall time to wait for every peer before step 0 [s]"),
+    "plant.pace": (
+        0.0,
+        "hold the steps to wall time: 1 = real time, 2 twice as fast, 0 = as fast as "
+        "possible (abgs run --live: 1)",
+    ),
     "plant.wait_for": (
         "slip_controller,steering_controller,recorder",
         "nodes whose ready handshake step 0 waits for (comma-separated; '' for none)",
@@ -103,9 +110,15 @@ class Plant:
         self.status_pub = node.create_publisher(
             c.message_class(c.STRING), c.RUN_STATUS.name, c.status_qos()
         )
+        self.diagnostics_pub = node.create_publisher(
+            c.message_class(c.DIAGNOSTICS.type_name), c.DIAGNOSTICS.name, c.status_qos()
+        )
+        self._pacer = Pacer(float(run["plant.pace"]), self.config.sim.control_period_s)
         self.inbox = Inbox(node, [c.BY_NAME[name] for name in CONTROLLERS], raw=True)
         self.offer = RunOffer(node, self.config, self.scenario, self.mode)
         self.run_id = self.offer.run_id
+        self.diagnostics = RunDiagnostics(self.run_id, self.scenario, self.mode)
+        self._heartbeat_steps = max(1, round(HEARTBEAT_S / self.config.sim.control_period_s))
         self.lost: set[str] = set()  # controllers replaced by their fallback
         self.events: list[dict] = []
         self._opened = False
@@ -125,6 +138,17 @@ class Plant:
         self.events.append(payload)
         self.node.get_logger().warning(json.dumps(payload))
         self.events_pub.publish(self._string(payload))
+        self.diagnostics.event(payload)
+        self.publish_diagnostics()
+
+    def publish_diagnostics(self, state: str | None = None, reason: str = "") -> None:
+        """``/diagnostics`` now (io/diagnostics.py), stamped with simulated time; its
+        ``steps`` counts the steps begun, as run_status does."""
+        d = self.diagnostics
+        if state is not None:
+            d.state, d.reason = state, reason
+        d.steps = self.session.step_index + 1
+        self.diagnostics_pub.publish(d.encode(self.session.step_index * self.period_ns))
 
     def expected_subscribers(self) -> dict[str, int]:
         recorder = 1 if "recorder" in self.wait_for else 0
@@ -257,7 +281,8 @@ class Plant:
                     }
                 )
             )
-            deliver_all([self.status_pub], 1.0)
+            self.publish_diagnostics("interrupted", reason)
+            deliver_all([self.status_pub, self.diagnostics_pub], 1.0)
         except RuntimeError:
             pass  # the context is going: the others see the plant leave instead
 
@@ -277,6 +302,7 @@ class Plant:
         self.status_pub.publish(
             self._string({"state": "running", "steps": 0, "run_id": self.run_id})
         )
+        self.publish_diagnostics("running")
         self.node.get_logger().info(f"run {self.run_id}: {c.STEPPING}")  # the launcher reads it
         self._started = self._previous = self._clock()
 
@@ -299,6 +325,9 @@ class Plant:
         session.advance(torque, correction)
         if session.step_index % CROWD_CHECK_STEPS == 0:
             check_inputs(self.inbox, self._inputs, self.node)
+        if session.step_index % self._heartbeat_steps == 0:
+            self.publish_diagnostics()
+        self._pacer.wait(session.step_index)  # between steps: no number depends on it
         now = self._clock()
         self._step_wall_s.append(now - self._previous)
         self._previous = now
@@ -306,6 +335,7 @@ class Plant:
 
     def end_stepping(self) -> None:
         session = self.session
+        self.publish_diagnostics("finished")  # before run_status: that is the last word
         wall = self._clock() - self._started
         steps = session.step_index + 1
         step_wall_s = self._step_wall_s
@@ -323,7 +353,9 @@ class Plant:
                 }
             )
         )
-        deliver_all([*self.pubs.values(), self.status_pub, self.events_pub], 10.0)
+        deliver_all(
+            [*self.pubs.values(), self.status_pub, self.events_pub, self.diagnostics_pub], 10.0
+        )
         self.node.get_logger().info(
             f"finished: {steps} steps, {session.time_s:.3f} s simulated in {wall:.2f} s"
         )

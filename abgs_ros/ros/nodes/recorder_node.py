@@ -19,7 +19,7 @@ from rclpy.serialization import deserialize_message
 
 from ... import shutdown
 from ...errors import Interrupted, RunFailed
-from ...io.bag import BagError, BagWriter, qos_profiles_yaml
+from ...io.bag import BagError, BagReader, BagWriter, qos_profiles_yaml
 from ...io.bag_sink import BagSink
 from ...outputs import DirectoryLock, write_text_atomic
 from ..transport import contract as c
@@ -49,7 +49,17 @@ EXTRA_PARAMETERS = {
         0.02,
         "the recorder takes what arrived this often, not per message [s]",
     ),
+    "recorder.live": ("", "HOST:PORT of a live Foxglove server of the run ('' for none)"),
+    "recorder.live_wait_s": (
+        0.0,
+        "before step 0, wait this long for a viewer on every live channel (0: do not) [s]",
+    ),
 }
+
+
+#: what the recorder takes as it comes (transient-local), after the steps they follow;
+#: the run status last: its "finished" is the last word of a run
+STATUS_TOPICS = (c.EVENTS, c.DIAGNOSTICS, c.RUN_STATUS)
 
 
 class Recorder:
@@ -82,10 +92,8 @@ class Recorder:
         self.config = self.membership.config
         self.scenario, self.mode = self.membership.scenario, self.membership.mode
         self.period_ns = round(self.config.sim.control_period_s * NS)
-        self.inbox = Inbox(node, c.STEP_TOPICS, raw=True, status=(c.EVENTS, c.RUN_STATUS))
-        # a recorder sharing the lockstep's thread writes through a helper process
-        writer = BagSink if offload else BagWriter
-        self.writer = writer(self.out, overwrite=True)
+        self.inbox = Inbox(node, c.STEP_TOPICS, raw=True, status=STATUS_TOPICS)
+        self.writer = self._writer(run, offload)
         self._send = getattr(self.writer, "send", lambda: None)
         for topic in c.STEP_TOPICS:
             self.writer.add_topic(
@@ -93,9 +101,9 @@ class Recorder:
                 topic.type_name,
                 qos_profiles_yaml(c.LOCKSTEP_HISTORY_DEPTH),
             )
-        for topic in (c.EVENTS, c.RUN_STATUS, c.RUN_CONFIG):
+        for topic in (*STATUS_TOPICS, c.RUN_CONFIG):
             self.writer.add_topic(
-                "/" + topic.name,
+                self.bag_name(topic.name),
                 topic.type_name,
                 qos_profiles_yaml(100, durability="transient_local"),
             )
@@ -104,6 +112,35 @@ class Recorder:
         self._record_offer()
         self.status: dict = {}
         self.events: list[dict] = []
+
+    def _writer(self, run: dict, offload: bool):
+        """The bag's writer, through a RunTee (io/run_tee.py: the markers, and the live
+        server when ``recorder.live`` names one).  A recorder sharing the lockstep's
+        thread writes through a helper process, the RunTee in it."""
+        from argparse import ArgumentTypeError
+
+        from ...io.live import parse_address
+        from ...io.markers import marker_geometry
+        from ...io.run_tee import RunTee, ViewOptions
+
+        live = None
+        if run["recorder.live"]:
+            try:
+                live = parse_address(run["recorder.live"])
+            except ArgumentTypeError as exc:
+                from ...model.params import ConfigError
+
+                raise ConfigError("recorder.live", str(exc)) from None
+        self.live_wait_s = float(run["recorder.live_wait_s"])
+        view = ViewOptions(live, self.live_wait_s, marker_geometry(self.config, self.scenario))
+        if offload:
+            return BagSink(self.out, overwrite=True, view=view)
+        writer = BagWriter(self.out, overwrite=True)
+        try:
+            return RunTee(writer, view, name=f"abgs recorder {self.node.get_namespace()}")
+        except BaseException:
+            writer.close({"abgs_status": "failed"})
+            raise
 
     def _record_offer(self) -> None:
         """The run's configuration goes into the bag: a bag says what run it holds."""
@@ -139,13 +176,15 @@ class Recorder:
                 n += len(batch)
         self.inbox.poll()  # events and status: after the steps they follow
         now_ns = max(self.counts[c.CLOCK_TOPIC.name] - 1, 0) * self.period_ns
-        for topic in (c.EVENTS, c.RUN_STATUS):
+        for topic in STATUS_TOPICS:
             queue = self.inbox.queues[topic.name]
             while queue:
                 data = queue.popleft()
                 self.writer.write(self.bag_name(topic.name), data, now_ns)
                 self.counts[topic.name] += 1
                 n += 1
+                if topic is c.DIAGNOSTICS:
+                    continue
                 payload = json.loads(deserialize_message(data, c.message_class(c.STRING)).data)
                 if topic is not c.RUN_STATUS:
                     self.events.append(payload)
@@ -175,6 +214,8 @@ class Recorder:
 
     def begin(self) -> None:
         check_inputs(self.inbox, self._names, self.node)
+        if self.live_wait_s > 0:  # the plant waits for our ready: step 0 waits for a viewer
+            self.writer.wait_for_viewer()
         self.membership.ready()
 
     @contextmanager
@@ -301,6 +342,12 @@ class Recorder:
         metrics["run_id"] = self.membership.run_id
         metrics["namespace"] = self.node.get_namespace()
         metrics["messages"] = {self.bag_name(t.name): self.counts[t.name] for t in c.ALL_TOPICS}
+        # what the bag's writer made itself (the markers), as the bag's summary counts it
+        written = BagReader(self.out).message_counts()
+        for topic in c.VIEW_TOPICS:
+            metrics["messages"][self.bag_name(topic.name)] = written.get(
+                self.bag_name(topic.name), 0
+            )
         metrics["missing_messages"] = {self.bag_name(k): v for k, v in missing.items()}
         metrics["fallbacks"] = [e for e in self.events if e.get("kind") == "fallback"]
         metrics["events"] = self.events

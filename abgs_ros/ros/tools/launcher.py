@@ -127,7 +127,14 @@ def remappings(namespace: str) -> list[str]:
     """``--ros-args`` rules that put a whole node, /clock included, into ``namespace``."""
     if namespace in ("", "/"):
         return []
-    return ["-r", f"__ns:={namespace}", "-r", f"/clock:={namespace}/clock"]
+    return [
+        "-r",
+        f"__ns:={namespace}",
+        "-r",
+        f"/clock:={namespace}/clock",
+        "-r",
+        f"/diagnostics:={namespace}/diagnostics",
+    ]
 
 
 def stop_all(procs, steps=STOP_STEPS) -> None:
@@ -212,14 +219,19 @@ def _start(procs: dict, name: str, cmd: list[str], env: dict, logs: Path) -> Non
         )
 
 
-def _prepare(config: Config, scenario: str, mode: str, out: Path, logs: Path) -> Path:
+def _prepare(
+    config: Config, scenario: str, mode: str, out: Path, logs: Path, watch: dict | None = None
+) -> Path:
     """The output directory emptied of an earlier run's files, and the nodes' parameter
-    file (in ``logs``, and a copy in ``out``); returns the file the nodes are given."""
+    file (in ``logs``, and a copy in ``out``); returns the file the nodes are given.
+    ``watch``: the plant's and the recorder's parameters of a live run (:func:`watching`)."""
     out.mkdir(parents=True, exist_ok=True)
     for stale in ("metrics.json", "metadata.yaml", "parameters.yaml"):
         (out / stale).unlink(missing_ok=True)
     params = parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
     params["/**"]["ros__parameters"]["recorder"] = {"output_dir": str(out.resolve())}
+    for node, values in (watch or {}).items():
+        params["/**"]["ros__parameters"].setdefault(node, {}).update(values)
     params_file = logs / "parameters.yaml"
     params_text = yaml.safe_dump(params, sort_keys=False)
     params_file.write_text(params_text)
@@ -227,6 +239,18 @@ def _prepare(config: Config, scenario: str, mode: str, out: Path, logs: Path) ->
     # the last file of a complete run
     write_text_atomic(out / "parameters.yaml", params_text)
     return params_file
+
+
+def watching(live: tuple[str, int] | None, live_wait_s: float, pace: float) -> dict:
+    """The nodes' parameters of a watched run (``abgs run --live``): the recorder serves
+    the live view, the plant paces the steps; the start-up timeouts grow by the wait
+    for a viewer, which comes before the recorder's ready."""
+    startup_s = 60.0 + live_wait_s
+    recorder = {"live": f"{live[0]}:{live[1]}" if live else "", "live_wait_s": float(live_wait_s)}
+    return {
+        "recorder": {**recorder, "startup_timeout_s": startup_s},
+        "plant": {"pace": float(pace), "startup_timeout_s": startup_s},
+    }
 
 
 def run_graph(
@@ -241,13 +265,15 @@ def run_graph(
     namespace: str | None = None,
     log=None,
     layout: str = DEFAULT_LAYOUT,
+    watch: dict | None = None,
 ) -> dict:
     """Run one scenario through the node graph; returns the recorder's metrics.json.
 
     ``layout`` names how the nodes share processes (:data:`LAYOUTS`); ``namespace``
     None gives the run a fresh one (``/`` for none); ``start_delays_s`` staggers the
     start of named processes; ``on_started(procs)`` is called once all run, with the
-    processes by name; ``log(text)`` hears where the graph lives.
+    processes by name; ``log(text)`` hears where the graph lives; ``watch``: the live
+    view and the pace (:func:`watching`).
     """
     if layout not in LAYOUTS:
         raise BadInput(f"--layout: unknown layout {layout!r}; allowed: {', '.join(LAYOUTS)}")
@@ -257,7 +283,7 @@ def run_graph(
     out = Path(out)
     namespace = new_namespace() if namespace is None else check_namespace(namespace)
     logs = Path(tempfile.mkdtemp(prefix="abgs-graph-"))
-    params_file = _prepare(config, scenario, mode, out, logs)
+    params_file = _prepare(config, scenario, mode, out, logs, watch)
     env = node_environment(domain_id)
     if log is not None:
         log(
@@ -267,6 +293,11 @@ def run_graph(
     sc = config.scenario(scenario)
     if timeout_s is None:
         timeout_s = 120.0 + 20.0 * min(sc.duration_s, config.sim.max_duration_s)
+        if watch:  # the wait for a viewer, and a paced run's wall time
+            pace = watch["plant"]["pace"]
+            timeout_s += watch["recorder"]["live_wait_s"] + (
+                sc.duration_s / pace if pace > 0 else 0.0
+            )
     delays = start_delays_s or {}
     procs: dict[str, subprocess.Popen] = {}
     started = time.monotonic()
@@ -320,6 +351,19 @@ def _finish(out: Path, logs: Path, processes, layout: str) -> dict:
     return metrics
 
 
+def _dump_stacks(procs, settle_s: float = 1.0) -> None:
+    """Have each process print its threads' stacks into its log (shutdown.py), so that a
+    run that hung says where."""
+    import os
+
+    for proc in procs:
+        try:
+            os.kill(proc.pid, shutdown.STACK_DUMP_SIGNAL)
+        except ProcessLookupError:
+            pass
+    time.sleep(settle_s)
+
+
 def _host_of(node: str, processes) -> str:
     return next(p.name for p in processes if node in p.nodes)
 
@@ -333,10 +377,11 @@ def _wait_for_run(procs: dict, processes, logs: Path, deadline: float, timeout_s
         if all(procs[name].poll() == 0 for name in ends):
             break
         if time.monotonic() > deadline:
-            running = ", ".join(n for n, p in procs.items() if p.poll() is None)
+            running = [n for n, p in procs.items() if p.poll() is None]
+            _dump_stacks([procs[n] for n in running])
             raise GraphError(
                 f"the run did not finish within {timeout_s:.0f} s (still running: "
-                f"{running}; logs in {logs})"
+                f"{', '.join(running)}, their stacks in their logs; logs in {logs})"
             )
         time.sleep(0.05)
     for process in processes:

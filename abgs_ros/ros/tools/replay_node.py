@@ -21,8 +21,8 @@ import time
 import yaml
 
 from ... import shutdown
-from ...cliargs import Parser, number
-from ...errors import Interrupted
+from ...cliargs import Parser, live_args, number
+from ...errors import AbgsError, Interrupted
 from ...exit_status import BAD_INPUT, FAILED
 from ...io.bag import BagError, BagReader
 from ..transport.contract import CLOCK, message_class
@@ -69,7 +69,10 @@ def replay(
     discovery_s: float = 1.0,
     wait_for_subscribers: int = 0,
     wait_timeout_s: float = 30.0,
+    live=None,
 ) -> int:
+    """Publish the bag (``loop``: again and again); ``live``, a RunTee without a bag
+    (io/run_tee.py), also gets every message, as a run's own live view does."""
     from rclpy.qos import HistoryPolicy, ReliabilityPolicy
 
     reader = BagReader(bag)
@@ -97,13 +100,19 @@ def replay(
         if synthesize_clock
         else None
     )
+    if live is not None:
+        for t, i in selected.items():
+            live.add_topic(t, i.type_name)
+        if synthesize_clock:
+            live.add_topic("/clock", CLOCK)
+        live.wait_for_viewer()
     time.sleep(discovery_s)  # let subscribers that already run match the new publishers
     if wait_for_subscribers > 0 and not _wait_for_subscribers(
         pubs, wait_for_subscribers, wait_timeout_s, log
     ):
         return FAILED
     while True:
-        _publish_once(reader, selected, pubs, clock_pub, rate, log)
+        _publish_once(reader, selected, pubs, clock_pub, rate, log, live)
         if not loop:
             return 0
         reader = BagReader(bag)
@@ -124,7 +133,7 @@ def _wait_for_subscribers(pubs: dict, count: int, timeout_s: float, log) -> bool
     return True
 
 
-def _publish_once(reader, selected: dict, pubs: dict, clock_pub, rate: float, log) -> int:
+def _publish_once(reader, selected: dict, pubs: dict, clock_pub, rate: float, log, live) -> int:
     """Every selected message of the bag once, paced by its log time; returns the count."""
     from rclpy.duration import Duration
 
@@ -143,9 +152,14 @@ def _publish_once(reader, selected: dict, pubs: dict, clock_pub, rate: float, lo
             if delay > 0:
                 time.sleep(delay)
         if clock_pub is not None and message.log_time_ns != last_clock:
-            clock_pub.publish(cdr.encode_clock(message.log_time_ns))
+            clock = cdr.encode_clock(message.log_time_ns)
+            clock_pub.publish(clock)
+            if live is not None:
+                live.write("/clock", clock, message.log_time_ns)
             last_clock = message.log_time_ns
         pubs[message.topic].publish(message.data)
+        if live is not None:
+            live.write(message.topic, message.data, message.log_time_ns)
         sent += 1
     for pub in pubs.values():
         pub.wait_for_all_acked(Duration(seconds=10))
@@ -197,6 +211,17 @@ def _checked(call) -> int:
         return BAD_INPUT
 
 
+def open_live(args):
+    """A RunTee with the live server only (the bag's markers are in it already), or None."""
+    if args.live is None:
+        return None
+    from ...io.live import check_free
+    from ...io.run_tee import RunTee, ViewOptions
+
+    check_free(*args.live)
+    return RunTee(None, ViewOptions(live=args.live, wait_s=args.live_wait), name="abgs replay")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if "--ros-args" in argv:
@@ -208,6 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--loop", action="store_true")
     parser.add_argument("--topics", nargs="+", metavar="TOPIC")
+    live_args(parser, "the bag")  # the replay's pace is --rate
     parser.add_argument(
         "--wait-for-subscribers",
         type=number(0, 1000, kind=int),
@@ -221,6 +247,11 @@ def main(argv: list[str] | None = None) -> int:
     except BagError as exc:
         print(f"abgs: error: {exc}", file=sys.stderr)
         return BAD_INPUT
+    try:
+        live = open_live(args)
+    except AbgsError as exc:  # a busy port: one line
+        print(f"abgs: error: {exc}", file=sys.stderr)
+        return exc.exit_status
     ensure_localhost_discovery()
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -239,11 +270,17 @@ def main(argv: list[str] | None = None) -> int:
                 args.topics,
                 log=lambda text: print(text, file=sys.stderr),
                 wait_for_subscribers=args.wait_for_subscribers,
+                live=live,
             )
         )
     except Interrupted as exc:  # a replay that is stopped has done its job: no message
         return exc.exit_status
+    except AbgsError as exc:  # no viewer within --live-wait
+        print(f"abgs: error: {exc}", file=sys.stderr)
+        return exc.exit_status
     finally:
+        if live is not None:
+            live.close()  # after the server sent what it holds
         shutdown.ignore_further()
         if node is not None:
             node.destroy_node()

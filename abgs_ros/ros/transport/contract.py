@@ -21,6 +21,8 @@ ACCEL = "geometry_msgs/msg/AccelStamped"
 STRING = "std_msgs/msg/String"
 IMU = "sensor_msgs/msg/Imu"
 TWIST_COVARIANCE = "geometry_msgs/msg/TwistWithCovarianceStamped"
+DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,15 @@ EVENTS = Topic("diagnostics/events", STRING, "plant", per_step=False)
 RUN_STATUS = Topic("diagnostics/run_status", STRING, "plant", per_step=False)
 #: the plant's offer of a run: run id and every parameter (JSON; transient-local)
 RUN_CONFIG = Topic("diagnostics/run_config", STRING, "plant", per_step=False)
+#: the ROS convention for diagnostics (run status, fallbacks, rejected commands, each
+#: node's health); absolute like /clock, and like /clock remapped into the run's
+#: namespace by the launcher. diagnostics/events and run_status carry the same as JSON
+#: for one more release.
+DIAGNOSTICS = Topic("/diagnostics", DIAGNOSTIC_ARRAY, "plant", per_step=False)
+#: the 3D view (io/markers.py), made from the ground truth where the bag is written
+#: (io/run_tee.py) at io.markers.MARKER_RATE_HZ of simulated time: in the bag and on the
+#: live server, not on the ROS graph, so no node can read it
+MARKERS = Topic("markers", MARKER_ARRAY, "recorder", per_step=False, ground_truth=True)
 
 #: Per-step topics in the order the recorder writes one step's messages.
 STEP_TOPICS = (
@@ -72,8 +83,11 @@ STEP_TOPICS = (
     ESTIMATE,
     STEERING_CORRECTION,
 )
-ALL_TOPICS = STEP_TOPICS + (EVENTS, RUN_STATUS, RUN_CONFIG)
-BY_NAME = {t.name: t for t in ALL_TOPICS}
+#: every topic on the ROS graph
+ALL_TOPICS = STEP_TOPICS + (EVENTS, RUN_STATUS, RUN_CONFIG, DIAGNOSTICS)
+#: topics of the bag that no node publishes (made by the bag's writer)
+VIEW_TOPICS = (MARKERS,)
+BY_NAME = {t.name: t for t in ALL_TOPICS + VIEW_TOPICS}
 
 #: diagnostics/plant layout: yaw (exact; a quaternion does not round-trip a float64), F_z x4,
 #: applied brake torque x4, true slip x4, half-car state x8, true wheel spins x4 and the

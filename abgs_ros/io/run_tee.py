@@ -1,0 +1,114 @@
+"""RunTee: the one place every record of a run passes through on its way to the bag.
+
+Every engine's messages meet here: the recorder's (a graph run; in the composed
+layout inside the bag writer's helper process, io/bag_sink.py, so none of this costs
+the lockstep's thread anything), the in-process engine's rows turned into the graph's
+messages (io/runbag.py ``step_messages``, also in that helper) and io/runbag.py's own
+bags.  A RunTee wraps a bag writer (or none) and
+
+* makes the 3D view's markers from the messages passing (io/markers.py) and writes
+  them into the bag as ``/markers``, like every topic;
+* with a live address, hands every message, the markers included, to the Foxglove
+  server (io/live.py), channel by channel as the topics are added.
+
+It has the writer's interface (``add_topic``, ``write``, ``write_many``, ``close``,
+and the rest of the writer's attributes), so the recorder writes through it unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from . import markers as mk
+from .bag_format import qos_profiles_yaml
+
+
+@dataclass(frozen=True)
+class ViewOptions:
+    """What a RunTee adds to a bag (picklable: it crosses to the bag writer's helper)."""
+
+    live: tuple[str, int] | None = None  # the live server's address, None: no server
+    wait_s: float = 0.0  # before step 0, wait this long for a viewer (0: do not wait)
+    markers: dict | None = None  # io.markers.marker_geometry(...), None: no markers
+    #: the helper process at the lowest CPU priority: the in-process engine's live view,
+    #: whose stepping thread must come first on a busy machine (the viewer may lag)
+    background: bool = False
+
+
+class RunTee:
+    """A bag writer (or None) with the markers and the live server beside it."""
+
+    def __init__(self, writer, options: ViewOptions, name: str = "abgs"):
+        from .live import LiveServer
+
+        self.writer = writer
+        self.options = options
+        self.live = LiveServer(*options.live, name=name) if options.live else None
+        self.markers = mk.MarkerFeed(options.markers) if options.markers else None
+        if self.markers is not None:
+            self.add_topic(mk.TOPIC, mk.TYPE_NAME, qos_profiles_yaml(100))
+
+    def __getattr__(self, name: str):  # mcap_path, message_counts, send, flush, ...
+        return getattr(self.__dict__["writer"], name)
+
+    def add_topic(self, topic: str, type_name: str, offered_qos_profiles: str = "") -> None:
+        if self.writer is not None:
+            self.writer.add_topic(topic, type_name, offered_qos_profiles)
+        if self.live is not None:
+            self.live.add_channel(topic, type_name)
+
+    def write(self, topic: str, serialized: bytes, log_time_ns: int) -> None:
+        if self.writer is not None:
+            self.writer.write(topic, serialized, log_time_ns)
+        self._view(topic, serialized, log_time_ns)
+
+    def write_many(self, topic: str, messages: list, first_log_time_ns: int, step_ns: int) -> None:
+        if self.writer is not None:
+            self.writer.write_many(topic, messages, first_log_time_ns, step_ns)
+        for i, data in enumerate(messages):
+            self._view(topic, data, first_log_time_ns + i * step_ns)
+
+    def _view(self, topic: str, data: bytes, log_time_ns: int) -> None:
+        live = self.live
+        if live is not None:
+            live.serve()  # at the first message, if no wait for a viewer started it
+            live.log(topic, data, log_time_ns)
+            if topic == "/clock":
+                live.time(log_time_ns)
+        if self.markers is not None:
+            for stamp_ns, array in self.markers.take(topic, data, log_time_ns):
+                if self.writer is not None:
+                    self.writer.write(mk.TOPIC, array, stamp_ns)
+                if live is not None:
+                    live.log(mk.TOPIC, array, stamp_ns)
+
+    def idle_every_steps(self, period_ns: int) -> int:
+        """With no bag and no viewer subscribed, only every n-th step matters (the
+        markers' grid, so the paths are whole when a viewer comes): n; else 0."""
+        if self.writer is not None or (self.live is not None and self.live.watched()):
+            return 0
+        every_ns = self.markers.every_ns if self.markers is not None else 0
+        return max(1, every_ns // period_ns) if every_ns % period_ns == 0 else 0
+
+    def wait_for_viewer(self) -> None:
+        """With ``--live-wait``: until a viewer subscribed to every channel (LiveError)."""
+        if self.live is not None and self.options.wait_s > 0:
+            self.live.serve()
+            self.live.wait_for_viewer(self.options.wait_s)
+
+    def close(self, custom_metadata: dict | None = None) -> None:
+        """Close the bag, then the live server (once its viewers left)."""
+        try:
+            if self.writer is not None:
+                self.writer.close(custom_metadata)
+        finally:
+            self.close_live()
+
+    def close_live(self) -> None:
+        """The live server closed once its viewers left (at most ``wait_s``, or its
+        default linger: io/live.py)."""
+        if self.live is not None:
+            if self.options.wait_s > 0:
+                self.live.close(self.options.wait_s)
+            else:
+                self.live.close()

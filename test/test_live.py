@@ -1,0 +1,281 @@
+"""``abgs run --live`` and ``abgs replay --live`` (issue 14): a plain WebSocket client
+with the Foxglove subprotocol subscribes to every channel the run's server advertises
+and receives exactly one message per step on every per-step topic, each decoding with
+mcap_ros2 from the advertised schema to the values of the run's own series or bag.
+
+Not racy: ``--live-wait`` holds step 0 until the client subscribed to every channel,
+and the server closes only once the client left (io/live.py); the client leaves once
+it holds the run's known number of messages (the in-process reference run's steps).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import REPO_ROOT, python_cmd
+from live_viewer import Viewer
+
+from abgs_ros.io import runbag
+from abgs_ros.io.live import LiveServer
+from abgs_ros.sim.timeseries import COLUMNS, TimeSeries
+
+SCENARIO = "straight_dry"
+STEP_TOPICS = [topic for topic, _ in runbag.STEP_TOPICS]
+#: metrics that measure the machine, not the run
+TIMING = ("wall_time_s", "real_time_factor", "median_step_us")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def abgs(*args) -> list:
+    return python_cmd("-m", "abgs_ros.cli", *args)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The in-process run without --live: its series and metrics are the truth."""
+    import subprocess
+
+    out = tmp_path_factory.mktemp("reference") / "run"
+    subprocess.run(abgs("run", "--scenario", SCENARIO, "--out", out), check=True, cwd=REPO_ROOT)
+    series = TimeSeries.read_csv(out / "timeseries.csv")
+    return out, series, json.loads((out / "metrics.json").read_text())
+
+
+def expected(steps: int) -> dict[str, int]:
+    return {**{t: steps for t in STEP_TOPICS}, "/diagnostics/run_status": 2}
+
+
+def watched(spawn, cmd, expect: dict, env=None) -> tuple[Viewer, object]:
+    """Start ``cmd`` (which serves with --live-wait on the port last in ``cmd``'s
+    --live), watch it to the end; returns (viewer, process)."""
+    port = int(str(cmd[cmd.index("--live") + 1]).rsplit(":", 1)[1])
+    proc = spawn(cmd, env=env)
+    viewer = Viewer(port, expect)
+    viewer.start()
+    assert proc.wait(timeout=600) == 0, proc.err()
+    viewer.join(timeout=60)
+    assert viewer.error is None, viewer.error
+    assert not viewer.is_alive()
+    return viewer, proc
+
+
+def decoded(viewer: Viewer, topic: str) -> list:
+    """Every message of ``topic`` decoded by mcap_ros2 from the advertised schema."""
+    from mcap.records import Schema
+    from mcap_ros2.decoder import DecoderFactory
+
+    name, encoding, text = viewer.schemas()[topic]
+    assert encoding == "ros2msg"
+    schema = Schema(id=1, name=name, encoding=encoding, data=text.encode())
+    decoder = DecoderFactory().decoder_for("cdr", schema)
+    return [decoder(data) for _, data in viewer.messages[topic]]
+
+
+def check_stream(viewer: Viewer, series: TimeSeries, period_ns: int) -> None:
+    """One message per step per per-step topic, at the step's simulated time, equal to
+    the series; every channel decodes; the markers and /diagnostics are there."""
+    steps = len(series)
+    for topic in STEP_TOPICS:
+        got = viewer.messages[topic]
+        assert len(got) == steps, topic
+        assert [t for t, _ in got] == [k * period_ns for k in range(steps)], topic
+    col = {name: series.columns()[j] for j, name in enumerate(COLUMNS)}
+    slip = [m.data for m in decoded(viewer, "/wheel_slip")]
+    assert [s[0] for s in slip] == list(col["slip_fl"])
+    assert [s[3] for s in slip] == list(col["slip_rr"])
+    targets = [m.data[1] for m in decoded(viewer, "/diagnostics/slip_target")]
+    assert targets == list(col["slip_target_fr"])
+    poses = decoded(viewer, "/vehicle/pose")
+    assert [p.pose.position.x for p in poses] == list(col["x_m"])
+    torque = [m.data[2] for m in decoded(viewer, "/brake_torque")]
+    assert torque == list(col["torque_cmd_nm_rl"])
+    speed = [m.twist.linear.x for m in decoded(viewer, "/vehicle/twist")]
+    assert speed == list(col["vx_mps"])
+    for topic in viewer.messages:
+        decoded(viewer, topic)  # every payload of every channel decodes
+    markers = decoded(viewer, "/markers")
+    assert len(markers) >= math.floor((steps - 1) * period_ns / 50e6)
+    kinds = {m.ns for m in markers[-1].markers}
+    assert kinds == {"body", "wheels", "driven_path", "intended_path"}
+    assert all(m.header.frame_id == "odom" for m in markers[-1].markers)
+    last = decoded(viewer, "/diagnostics")[-1]
+    run = next(s for s in last.status if s.name == "abgs/run")
+    assert dict((v.key, v.value) for v in run.values)["state"] == "finished"
+
+
+def test_inprocess_run_streams_every_step(spawn, tmp_path, reference):
+    out, series, metrics = reference
+    port = free_port()
+    cmd = abgs(
+        "run", "--scenario", SCENARIO, "--out", tmp_path / "live",
+        "--live", f"127.0.0.1:{port}", "--pace", "0", "--live-wait", "120",
+    )  # fmt: skip
+    viewer, proc = watched(spawn, cmd, expected(len(series)))
+    check_stream(viewer, series, 1_000_000)
+    assert f"ws://127.0.0.1:{port} (loopback only)" in proc.err()
+    live = json.loads((tmp_path / "live" / "metrics.json").read_text())
+    assert {k: v for k, v in live.items() if k not in TIMING} == {
+        k: v for k, v in metrics.items() if k not in TIMING
+    }  # --live changes no number of the run
+
+
+def test_composed_graph_run_streams_every_step(spawn, tmp_path, reference, ros_domain):
+    """The composed layout; split and processes write through the same RunTee in the
+    recorder's own process (ros/nodes/recorder_node.py), without the helper."""
+    from abgs_ros.io.bag_series import series_from_bag
+    from abgs_ros.model.params import load_config
+
+    _, series, metrics = reference
+    port, out = free_port(), tmp_path / "graph"
+    cmd = abgs(
+        "run", "--engine", "graph", "--scenario", SCENARIO, "--out", out,
+        "--live", f"127.0.0.1:{port}", "--pace", "0", "--live-wait", "120",
+    )  # fmt: skip
+    viewer, _ = watched(spawn, cmd, expected(len(series)), env=ros_domain)
+    check_stream(viewer, series_from_bag(out, load_config()), 1_000_000)
+    graph = json.loads((out / "metrics.json").read_text())
+    for key in ("stopping_distance_m", "path_deviation_m", "steps"):
+        assert graph[key] == metrics[key]
+    check_bag_diagnostics(out)
+
+
+def check_bag_diagnostics(out: Path) -> None:
+    """/diagnostics in the bag decodes as DiagnosticArray with rosbags and mcap_ros2, and
+    says the run finished; /markers is in the bag too."""
+    from mcap_ros2.reader import read_ros2_messages
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    mcap_file = next(out.glob("*.mcap"))
+    arrays = [m.ros_msg for m in read_ros2_messages(str(mcap_file), topics=["/diagnostics"])]
+    assert arrays and type(arrays[-1]).__name__ == "DiagnosticArray"
+    run = next(s for s in arrays[-1].status if s.name == "abgs/run")
+    assert dict((v.key, v.value) for v in run.values)["state"] == "finished"
+    assert {s.name for s in arrays[-1].status} >= {"abgs/plant", "abgs/slip_controller"}
+    store = get_typestore(Stores.LATEST)
+    with Reader(out) as reader:
+        connections = [c for c in reader.connections if c.topic == "/diagnostics"]
+        states = []
+        for connection, _, raw in reader.messages(connections=connections):
+            msg = store.deserialize_cdr(raw, connection.msgtype)
+            states += [v.value for s in msg.status for v in s.values if v.key == "state"]
+        assert states[-1] == "finished"
+        assert any(c.topic == "/markers" for c in reader.connections)
+
+
+def test_replay_streams_the_bag(spawn, tmp_path, reference, ros_domain):
+    """A bag (io/runbag.py's, as a graph run's) replayed with --live: every message of
+    the bag, once, decoding to the series."""
+    from abgs_ros.io.bag import BagReader
+
+    _, series, _ = reference
+    bag = tmp_path / "bag"
+    runbag.write_run_bag(series, bag, 0.001, SCENARIO, "integrated")
+    counts = BagReader(bag).message_counts()
+    port = free_port()
+    cmd = abgs("replay", bag, "--rate", "0", "--live", f"127.0.0.1:{port}", "--live-wait", "120")
+    viewer, _ = watched(spawn, cmd, counts, env=ros_domain)
+    assert {t: len(m) for t, m in viewer.messages.items()} == counts
+    slip = [m.data[2] for m in decoded(viewer, "/wheel_slip")]
+    assert slip == list(series.columns()[COLUMNS.index("slip_rl")])
+
+
+def test_a_busy_port_is_one_line_and_status_1(tmp_path):
+    import subprocess
+
+    port = free_port()
+    server = LiveServer("127.0.0.1", port)
+    server.serve()
+    try:
+        cmd = abgs("run", "--scenario", SCENARIO, "--out", tmp_path / "r", "--live", f"{port}")
+        done = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO_ROOT, timeout=120)
+    finally:
+        server.close(0.0)
+    assert done.returncode == 1
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "in use" in lines[0], done.stderr
+    assert "Traceback" not in done.stderr
+    assert not (tmp_path / "r" / "metrics.json").exists()
+
+
+def test_addresses_default_to_loopback():
+    from abgs_ros.io.live import DEFAULT_ADDRESS, parse_address
+
+    assert DEFAULT_ADDRESS == "127.0.0.1:8765"
+    assert parse_address("9000") == ("127.0.0.1", 9000)
+    assert parse_address(":9001") == ("127.0.0.1", 9001)
+    assert parse_address("0.0.0.0:9002") == ("0.0.0.0", 9002)
+    assert parse_address("[::1]:9003") == ("::1", 9003)
+    with pytest.raises(Exception, match="port"):
+        parse_address("localhost:99999")
+
+
+def test_diagnostics_carry_a_fallback():
+    from rclpy.serialization import deserialize_message
+
+    from abgs_ros.io.diagnostics import WARN, RunDiagnostics
+    from abgs_ros.ros.transport.contract import DIAGNOSTICS, message_class
+
+    d = RunDiagnostics("run1", SCENARIO, "integrated")
+    d.event(
+        {
+            "kind": "fallback",
+            "controller": "slip_controller",
+            "fallback": "driver request",
+            "reason": "no brake_torque within 2 s",
+            "time_s": 1.5,
+        }
+    )
+    d.state, d.steps = "finished", 10
+    msg = deserialize_message(d.encode(10_000_000), message_class(DIAGNOSTICS.type_name))
+    status = {s.name: s for s in msg.status}
+    assert status["abgs/run"].level == bytes([WARN])
+    values = {v.key: v.value for v in status["abgs/run"].values}
+    assert values["fallbacks"] == "1" and "slip_controller" in values["fallback_0"]
+    assert status["abgs/slip_controller"].level == bytes([WARN])
+    assert "driver request" in status["abgs/slip_controller"].message
+
+
+def test_layout_names_only_topics_the_run_publishes():
+    """docs/foxglove-layout.json is valid JSON, and every topic it names is one a run's
+    bag and live view carry."""
+    from abgs_ros.ros.transport import contract
+
+    layout = json.loads((REPO_ROOT / "docs" / "foxglove-layout.json").read_text())
+    published = {"/" + t.name.lstrip("/") for t in contract.ALL_TOPICS + contract.VIEW_TOPICS}
+    named = set(_topics(layout))
+    assert named, "the layout names no topic"
+    assert named <= published, sorted(named - published)
+    wanted = {"/wheel_slip", "/brake_torque", "/markers", "/diagnostics", "/estimate/velocity"}
+    assert wanted <= named
+
+
+def _topics(node):
+    """Topic names in a layout: message paths ``/topic.field...`` and topic settings."""
+    if isinstance(node, dict):
+        for key, value in node.items():
+            if isinstance(value, str) and key in ("value", "topic", "topicToRender", "path"):
+                if value.startswith("/"):
+                    yield value.split(".", 1)[0].split("{", 1)[0]
+            elif isinstance(key, str) and key.startswith("/") and isinstance(value, dict):
+                yield key  # 3D panel's "topics": {"/markers": {...}}
+                yield from _topics(value)
+            else:
+                yield from _topics(value)
+    elif isinstance(node, list):
+        for item in node:
+            yield from _topics(item)
+
+
+if __name__ == "__main__":
+    sys.exit(pytest.main([__file__, "-q"]))
