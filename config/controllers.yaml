@@ -99,7 +99,9 @@
     # reference-speed estimator (control/speed_estimator.py): the velocity from the
     # wheel speeds and the IMU when no ground-speed sensor is fitted
     speed_estimator:
-      brake_threshold_nm: 1.0       # any wheel's command above: braking, the wheels may slip
+      # a wheel whose command stays under this rolls freely: 50 N m slips a tyre by 0.1-0.3 %;
+      # the PID's pokes of a few N m on a released wheel must not reset its release hold
+      brake_threshold_nm: 50.0
       release_hold_s: 0.2           # after a release, the wheels spin back up first
       # while other wheels brake, a released wheel is a reference (rolls at the car's speed)
       # once its acceleration is within this of the car's: on snow a wheel takes longer

@@ -69,3 +69,25 @@ def test_ideal_sensing_gives_the_controllers_the_truth():
     assert np.array_equal(series.wheels("omega_meas_rps"), series.wheels("omega_rps"))
     assert np.array_equal(a["vx_est_mps"], a["vx_mps"])
     assert m["speed_estimate_rms_error_mps"] == 0.0
+
+
+#: the runs that rolled on with the pedal down before the estimator took released
+#: wheels as speed references and the target was held at slip.min_peak_slip
+ONCE_STUCK = (("mu_jump", "abs", 1), ("brake_in_turn_wet", "integrated", 5))
+
+
+@pytest.mark.parametrize("scenario, mode, seed", ONCE_STUCK)
+def test_with_the_pedal_down_the_car_stops(scenario, mode, seed):
+    """Under full braking the car comes to rest well within the run, and the estimate
+    that ABS acted on followed the truth to the end: a speed estimate a few cm/s high
+    at 2 m/s reads as slip on wheels that do not slip, and ABS then held them released
+    while the car rolled on."""
+    series, m = run(realistic(seed), scenario, mode)
+    assert m["stopped"], m
+    a = series.arrays()
+    moving = a["vx_mps"] > 1.0
+    assert np.max(np.abs(a["vx_est_mps"][moving] - a["vx_mps"][moving])) < 0.3
+    # from 3 m/s to rest no longer than sliding at mu 0.1 would take (snow: about 0.2)
+    slow = np.flatnonzero(a["vx_mps"] < 3.0)[0]
+    rest = np.flatnonzero(a["vx_mps"] < 0.05)[0]
+    assert a["time_s"][rest] - a["time_s"][slow] < 3.0 / (0.1 * 9.81)

@@ -180,8 +180,7 @@ def _free_rolling(c, s, u, refs, references):
     """The wheels whose brakes are off (bit i of ``references`` for wheel i) roll freely:
     the distance of their mean speed measures z's (and so z and b_x); with both rear
     wheels among them, their speed difference measures the yaw rate (and so b_r)."""
-    if s[Z_REFERENCES] != references:  # another set of wheels: the distances start equal
-        s[Z_REFERENCES] = references
+    if s[Z_REFERENCES] == 0.0:  # a new stretch of free rolling: the distances start equal
         s[Z_DISTANCE] = 0.0
         s[Z_COV_X], s[Z_COV_X + 1], s[Z_COV_X + 2] = c[E_R_DISTANCE], 0.0, 0.0
     total, count = 0.0, 0
@@ -189,6 +188,7 @@ def _free_rolling(c, s, u, refs, references):
         if int(references) >> i & 1:
             total += refs[i]
             count += 1
+    s[Z_REFERENCES] = references
     s[Z_DISTANCE] += c[E_H] * (total / count - s[Z_VX])
     _update3(s, Z_COV_X, s[Z_DISTANCE], c[E_R_DISTANCE], c[E_MAX_BIAS])
     left, right = s[Z_WHEEL + 2], s[Z_WHEEL + 3]
