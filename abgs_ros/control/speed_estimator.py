@@ -143,9 +143,12 @@ def _wheel_speeds_at_cg(c, s, r, out):
 
 
 @njit(cache=True)
-def _start(c, s, u, braking, refs):
+def _start(c, s, u, refs):
     """The first period: the wheels' mean (the fastest wheel if braking) and the
     single-track v_y; the biases unknown, with their prior covariance."""
+    braking = False
+    for i in range(4):
+        braking = braking or u[U_TORQUE + i] > c[E_BRAKE_THRESHOLD]
     for i in range(4):
         s[Z_WHEEL + i] = u[U_OMEGA + i] * c[E_RW]
     _wheel_speeds_at_cg(c, s, u[U_R], refs)
@@ -254,11 +257,8 @@ def _references(c, s, u):
 @njit(cache=True)
 def estimate_step(c, s, u, refs, out):
     """One control period: (v_x, v_y, r) into ``out``; ``refs`` is scratch for v_i."""
-    braking = False
-    for i in range(4):
-        braking = braking or u[U_TORQUE + i] > c[E_BRAKE_THRESHOLD]
     if s[Z_STARTED] == 0.0:
-        _start(c, s, u, braking, refs)
+        _start(c, s, u, refs)
     h = c[E_H]
     references = _references(c, s, u)
     free = references == 15.0
