@@ -112,6 +112,8 @@ share = get_package_share_directory('abgs_ros')
 assert os.path.isfile(os.path.join(share, 'package.xml')), share
 import abgs_ros
 assert os.path.realpath(abgs_ros.__file__).startswith(os.path.realpath(prefix)), abgs_ros.__file__
+from abgs_ros.ros.transport.env import FASTDDS_PROFILE
+assert FASTDDS_PROFILE.is_file(), FASTDDS_PROFILE  # package data: the nodes' Fast DDS profile
 print('OK', prefix)
 """
 

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import pytest
 from conftest import REPO_ROOT, python_cmd
-from live_viewer import Viewer
 
 from abgs_ros.io import runbag
 from abgs_ros.io.live import LiveServer
+from abgs_ros.io.live_client import Viewer
 from abgs_ros.sim.timeseries import COLUMNS, TimeSeries
 
 SCENARIO = "straight_dry"
@@ -171,6 +171,51 @@ def check_bag_diagnostics(out: Path) -> None:
             states += [v.value for s in msg.status for v in s.values if v.key == "state"]
         assert states[-1] == "finished"
         assert any(c.topic == "/markers" for c in reader.connections)
+
+
+@pytest.mark.parametrize("layout", ["composed", "processes"])
+def test_the_markers_are_on_the_ros_graph(spawn, tmp_path, ros_domain, layout):
+    """While a graph runs, an outside process echoes ``<namespace>/markers`` (the abgs
+    topic tool; ``ros2 topic echo`` subscribes the same way): MarkerArrays in the odom
+    frame, each the very array the bag holds at its stamp."""
+    import yaml
+    from mcap_ros2.reader import read_ros2_messages
+
+    out, namespace = tmp_path / "run", "/view_ns"
+    echo = spawn(
+        python_cmd(
+            "-m", "abgs_ros.ros.tools.topic_tool", "echo", f"{namespace}/markers",
+            "--count", "3", "--timeout", "90", "--full-length",
+        ),
+        env=ros_domain,
+    )  # fmt: skip
+    # 20 s of coasting: seconds of wall time for the echo to find the topic
+    run = spawn(
+        abgs(
+            "run", "--engine", "graph", "--layout", layout, "--scenario", SCENARIO,
+            "--namespace", namespace, "--out", out,
+            "--set", f"scenarios.{SCENARIO}.brake_request_nm=0",
+        ),
+        env=ros_domain,
+    )  # fmt: skip
+    assert echo.wait(timeout=120) == 0, echo.err()
+    assert run.wait(timeout=120) == 0, run.err()
+    echoed = [yaml.safe_load(d) for d in echo.out().split("---") if d.strip()]
+    assert len(echoed) == 3
+    mcap_file = next(out.glob("*.mcap"))
+    in_bag = {
+        m.log_time_ns: m.ros_msg for m in read_ros2_messages(str(mcap_file), topics=["/markers"])
+    }
+    for array in echoed:
+        stamp = array["markers"][0]["header"]["stamp"]
+        recorded = in_bag[stamp["sec"] * 1_000_000_000 + stamp["nanosec"]]
+        assert [m["ns"] for m in array["markers"]] == [m.ns for m in recorded.markers]
+        assert {m["header"]["frame_id"] for m in array["markers"]} == {"odom"}
+        for got, want in zip(array["markers"], recorded.markers):
+            position = got["pose"]["position"]
+            assert (position["x"], position["y"]) == (want.pose.position.x, want.pose.position.y)
+            assert got["color"]["g"] == pytest.approx(want.color.g)
+            assert len(got["points"]) == len(want.points)
 
 
 def test_replay_streams_the_bag(spawn, tmp_path, reference, ros_domain):

@@ -209,3 +209,35 @@ def test_sigusr1_prints_a_waiting_nodes_stacks_and_it_carries_on(spawn, ros_doma
     assert "most recent call first" in err and "plant_node.py" in err, err
     os.kill(plant.pid, signal.SIGINT)
     assert plant.wait(timeout=20) == 128 + signal.SIGINT, plant.err()
+
+
+HUNG_TEARDOWN = """
+import itertools, sys
+from abgs_ros import exit_deadline
+from abgs_ros.ros.nodes import node_main
+
+exit_deadline.TEARDOWN_TIMEOUT_S = 1.0
+
+def hung_close(nodes):
+    print("teardown begins", file=sys.stderr, flush=True)
+    # a C loop that holds the interpreter lock, as Fast DDS's set_listener spin did
+    sum(itertools.repeat(1, 10**13))
+
+node_main._close = hung_close
+sys.exit(node_main.run_node("hung_teardown", lambda node: 3))
+"""
+
+
+def test_a_teardown_that_hangs_ends_with_the_nodes_status(spawn, ros_domain):
+    """A node whose DDS teardown deadlocks (here: a C loop holding the interpreter
+    lock, as Fast DDS's did) still ends, within the teardown deadline, with the status
+    its work decided; it prints where it hung; SIGTERM meanwhile (ignored once the
+    shutdown is under way) changes nothing."""
+    proc = spawn(python_cmd("-c", HUNG_TEARDOWN), env=ros_domain)
+    wait_for(lambda: "teardown begins" in proc.err(), 60.0, "the teardown")
+    began = time.monotonic()
+    os.kill(proc.pid, signal.SIGTERM)
+    assert proc.wait(timeout=30) == 3, proc.err()
+    assert time.monotonic() - began < 10.0
+    err = proc.err()
+    assert "Timeout" in err and "hung_close" in err, err

@@ -286,3 +286,29 @@ def test_node_environment(monkeypatch):
     assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in os.environ  # a copy
     with pytest.raises(ValueError):
         ros_env.node_environment(233)
+
+
+def test_transport_defaults_respect_the_users_profile(tmp_path, monkeypatch):
+    """The nodes' Fast DDS profile is set where the user named none, and is a valid
+    XML profile whose default writer sends a heartbeat every 20 ms."""
+    import xml.etree.ElementTree as ET
+
+    monkeypatch.chdir(tmp_path)  # no DEFAULT_FASTDDS_PROFILES.xml here
+    environ = {}
+    ros_env.ensure_transport_defaults(environ)
+    assert environ["FASTDDS_DEFAULT_PROFILES_FILE"] == str(ros_env.FASTDDS_PROFILE)
+    assert environ["RMW_FASTRTPS_PUBLICATION_MODE"] == "SYNCHRONOUS"
+    ns = {"d": "http://www.eprosima.com"}
+    writer = ET.parse(ros_env.FASTDDS_PROFILE).getroot().find("d:profiles/d:data_writer", ns)
+    assert writer.get("is_default_profile") == "true"
+    period = writer.find("d:times/d:heartbeat_period", ns)
+    seconds = int(period.find("d:sec", ns).text) + int(period.find("d:nanosec", ns).text) * 1e-9
+    assert seconds == pytest.approx(0.02)
+    for name in ros_env.PROFILE_VARIABLES:
+        environ = {name: "/theirs.xml"}
+        ros_env.ensure_transport_defaults(environ)
+        assert environ[name] == "/theirs.xml" and len(environ) == 2
+    (tmp_path / "DEFAULT_FASTDDS_PROFILES.xml").write_text("<dds/>")
+    environ = {}
+    ros_env.ensure_transport_defaults(environ)
+    assert "FASTDDS_DEFAULT_PROFILES_FILE" not in environ

@@ -310,6 +310,7 @@ def _serve(requests: Connection, answers: Connection) -> int:
             elif kind == "close":
                 writer.close(request[1])
                 answer({})
+                _close_graph(0)
                 return 0
         except OSError as exc:
             answer({"errno": exc.errno, "strerror": exc.strerror, "filename": exc.filename})
@@ -325,7 +326,20 @@ def _serve(requests: Connection, answers: Connection) -> int:
     # the recorder left without closing: a bag that says so
     if writer is not None:
         writer.close({"abgs_status": "incomplete"})
+    _close_graph(1)
     return 1
+
+
+def _close_graph(status: int) -> None:
+    """The markers' ROS node, if the RunTee made one, destroyed under a deadline (its
+    DDS teardown can deadlock: abgs_ros/exit_deadline.py); the bag is complete."""
+    if "abgs_ros.ros.nodes.marker_publisher" not in sys.modules:
+        return
+    from ..exit_deadline import exit_deadline
+    from ..ros.nodes.marker_publisher import close_all
+
+    with exit_deadline(status):
+        close_all()
 
 
 def main(argv: list[str]) -> int:

@@ -7,7 +7,9 @@ messages (io/runbag.py ``step_messages``, also in that helper) and io/runbag.py'
 bags.  A RunTee wraps a bag writer (or none) and
 
 * makes the 3D view's markers from the messages passing (io/markers.py) and writes
-  them into the bag as ``/markers``, like every topic;
+  them into the bag as ``/markers``, like every topic, and, in a graph run, publishes
+  them on the ROS graph from a small node of its own (ros/nodes/marker_publisher.py:
+  ``<namespace>/viewer`` publishes ``<namespace>/markers``);
 * with a live address, hands every message, the markers included, to the Foxglove
   server (io/live.py), channel by channel as the topics are added.
 
@@ -33,6 +35,8 @@ class ViewOptions:
     #: the helper process at the lowest CPU priority: the in-process engine's live view,
     #: whose stepping thread must come first on a busy machine (the viewer may lag)
     background: bool = False
+    #: a graph run's namespace: the markers also go on the ROS graph there (None: not)
+    graph_namespace: str | None = None
 
 
 class RunTee:
@@ -45,8 +49,13 @@ class RunTee:
         self.options = options
         self.live = LiveServer(*options.live, name=name) if options.live else None
         self.markers = mk.MarkerFeed(options.markers) if options.markers else None
+        self.graph_markers = None
         if self.markers is not None:
             self.add_topic(mk.TOPIC, mk.TYPE_NAME, qos_profiles_yaml(100))
+            if options.graph_namespace is not None:
+                from ..ros.nodes.marker_publisher import MarkerPublisher
+
+                self.graph_markers = MarkerPublisher(options.graph_namespace)
 
     def __getattr__(self, name: str):  # mcap_path, message_counts, send, flush, ...
         return getattr(self.__dict__["writer"], name)
@@ -81,6 +90,8 @@ class RunTee:
                     self.writer.write(mk.TOPIC, array, stamp_ns)
                 if live is not None:
                     live.log(mk.TOPIC, array, stamp_ns)
+                if self.graph_markers is not None:
+                    self.graph_markers.publish(array)
 
     def idle_every_steps(self, period_ns: int) -> int:
         """With no bag and no viewer subscribed, only every n-th step matters (the
@@ -106,7 +117,10 @@ class RunTee:
 
     def close_live(self) -> None:
         """The live server closed once its viewers left (at most ``wait_s``, or its
-        default linger: io/live.py)."""
+        default linger: io/live.py); the markers' node destroyed."""
+        if self.graph_markers is not None:
+            self.graph_markers.close()
+            self.graph_markers = None
         if self.live is not None:
             if self.options.wait_s > 0:
                 self.live.close(self.options.wait_s)

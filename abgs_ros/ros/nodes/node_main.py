@@ -13,8 +13,9 @@ from collections.abc import Callable
 
 from ... import shutdown
 from ...errors import AbgsError, Interrupted
+from ...exit_deadline import exit_deadline
 from ...exit_status import FAILED
-from ..transport.env import ensure_localhost_discovery
+from ..transport.env import ensure_localhost_discovery, ensure_transport_defaults
 
 
 def run_node(name: str, body: Callable, argv: list[str] | None = None) -> int:
@@ -27,8 +28,10 @@ def run_nodes(label: str, names, body: Callable, argv: list[str] | None = None) 
     each with use_sim_time, and call ``body({name: node})``; errors become one line
     ``label: error: ...`` and an exit status."""
     ensure_localhost_discovery()
+    ensure_transport_defaults()
     shutdown.install(label)
     nodes: dict = {}
+    status = FAILED
     try:
         import rclpy
         from rclpy.parameter import Parameter
@@ -40,33 +43,40 @@ def run_nodes(label: str, names, body: Callable, argv: list[str] | None = None) 
             nodes[name] = rclpy.create_node(
                 name, parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)]
             )
-        return int(body(nodes) or 0)
+        status = int(body(nodes) or 0)
     except Interrupted as exc:
         print(f"{label}: stopped: {exc}", file=sys.stderr)
-        return exc.exit_status
+        status = exc.exit_status
     except AbgsError as exc:
         print(f"{label}: error: {exc}", file=sys.stderr)
-        return exc.exit_status
+        status = exc.exit_status
     except OSError as exc:
         from ...errors import io_error
 
         print(f"{label}: error: {io_error(exc)}", file=sys.stderr)
-        return FAILED
+        status = FAILED
     except RuntimeError as exc:  # rclpy's own failures (a bad --ros-args, a dead context)
         print(f"{label}: error: {exc}", file=sys.stderr)
-        return FAILED
+        status = FAILED
     finally:
         shutdown.ignore_further()
-        _close(list(nodes.values()))
+        # the work is done and said: a teardown that deadlocks in DDS ends the process
+        # with this status instead of keeping it alive (abgs_ros/exit_deadline.py)
+        with exit_deadline(status):
+            _close(list(nodes.values()))
         shutdown.restore()
+    return status
 
 
 def _close(nodes) -> None:
     import rclpy
 
+    from .marker_publisher import close_all
+
     try:
         for node in nodes:
             node.destroy_node()
+        close_all()
         if rclpy.ok():
             rclpy.shutdown()
     except Exception:  # noqa: BLE001 - leaving anyway; the context may be half torn down

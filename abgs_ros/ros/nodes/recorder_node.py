@@ -132,7 +132,12 @@ class Recorder:
 
                 raise ConfigError("recorder.live", str(exc)) from None
         self.live_wait_s = float(run["recorder.live_wait_s"])
-        view = ViewOptions(live, self.live_wait_s, marker_geometry(self.config, self.scenario))
+        view = ViewOptions(
+            live,
+            self.live_wait_s,
+            marker_geometry(self.config, self.scenario),
+            graph_namespace=self.node.get_namespace(),
+        )
         if offload:
             return BagSink(self.out, overwrite=True, view=view)
         writer = BagWriter(self.out, overwrite=True)

@@ -8,7 +8,9 @@ median run's figures count): its wall time per lockstep step, the step's ratio t
 the ping-pong, its real-time factor; and the in-process engine's real-time factor.
 ``--transports`` adds the multi-process layouts under each Fast DDS setting that
 docs/design.md section 7 compares.  ``--sweep`` measures ``abgs sweep`` instead: runs
-per second of a Monte Carlo of ABS stops (abgs_ros/sweep/bench.py).
+per second of a Monte Carlo of ABS stops (abgs_ros/sweep/bench.py); ``--live`` what
+``--live`` adds to the step with a viewer subscribed, in-process and per layout
+(ros/tools/bench_live.py).
 Ratios measured in one run are what to compare; absolute times on a shared machine
 are noise.
 """
@@ -186,6 +188,8 @@ def main(argv: list[str] | None = None) -> int:
             f"unknown scenario {args.scenario!r}; allowed: " + ", ".join(sorted(known)),
         )
     say = (lambda *_: None) if args.json else (lambda text: print(text, file=sys.stderr))
+    if args.live:
+        return _bench_live(args, say)
     figures = measure(
         args.scenario,
         args.mode,
@@ -217,6 +221,12 @@ def _sweep_arguments(parser, number) -> None:
     from ...cliargs import jobs_arg
 
     parser.add_argument(
+        "--live",
+        action="store_true",
+        help="instead: the step with and without --live (a viewer subscribed), "
+        "in-process and in each of --layouts, --repeat pairs",
+    )
+    parser.add_argument(
         "--sweep",
         action="store_true",
         help="instead: the runs per second of abgs sweep (a Monte Carlo of ABS stops)",
@@ -233,6 +243,19 @@ def _sweep_arguments(parser, number) -> None:
         metavar="SPEC.yaml",
         help="--sweep: the SPEC (default config/sweeps/monte_carlo_abs.yaml)",
     )
+
+
+def _bench_live(args, say) -> int:
+    from .bench_live import BenchFailed, measure_live, report
+
+    engines = ("inprocess", *dict.fromkeys(args.layouts))
+    try:
+        figures = measure_live(engines, args.scenario, args.mode, args.set or [], args.repeat, say)
+    except BenchFailed as exc:
+        print(f"abgs bench: error: {exc}", file=sys.stderr)
+        return 1
+    print(json.dumps(figures) if args.json else report(figures))
+    return 0
 
 
 def _bench_sweep(args) -> int:

@@ -61,8 +61,9 @@ RUN_CONFIG = Topic("diagnostics/run_config", STRING, "plant", per_step=False)
 #: for one more release.
 DIAGNOSTICS = Topic("/diagnostics", DIAGNOSTIC_ARRAY, "plant", per_step=False)
 #: the 3D view (io/markers.py), made from the ground truth where the bag is written
-#: (io/run_tee.py) at io.markers.MARKER_RATE_HZ of simulated time: in the bag and on the
-#: live server, not on the ROS graph, so no node can read it
+#: (io/run_tee.py) at io.markers.MARKER_RATE_HZ of simulated time: in the bag, on the
+#: live server, and on the ROS graph from node ``viewer`` (ros/nodes/marker_publisher.py),
+#: outside the lockstep; no controller subscribes to it
 MARKERS = Topic("markers", MARKER_ARRAY, "recorder", per_step=False, ground_truth=True)
 
 #: Per-step topics in the order the recorder writes one step's messages.

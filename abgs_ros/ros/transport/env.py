@@ -5,6 +5,8 @@ rclpy, so it can run before ``rclpy.init()`` (the discovery range is read then).
 
 * :func:`ensure_localhost_discovery` sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``
   unless the user chose a discovery setup of their own (docs/design.md section 7).
+* :func:`ensure_transport_defaults` sets the Fast DDS settings the nodes run with
+  unless the user chose their own (docs/design.md section 12).
 * :func:`node_environment` builds the environment for a child node process
   (start it with :func:`node_command`, i.e. this interpreter, ``sys.executable``).
 * ``python -m abgs_ros.ros.transport.env lo-up`` brings the loopback interface up, for a
@@ -16,6 +18,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Mapping, MutableMapping, Sequence
+from pathlib import Path
 
 from ...exit_status import BAD_INPUT, FAILED
 
@@ -36,6 +39,12 @@ LOCALHOST = "LOCALHOST"
 #: memory with UDPv4 beside it: UDPv4 alone measured no faster for four processes and
 #: slower for two.
 TRANSPORT_DEFAULTS = {"RMW_FASTRTPS_PUBLICATION_MODE": "SYNCHRONOUS"}
+
+#: Fast DDS's XML profile for abgs's nodes (a 20 ms heartbeat, so that a reliable
+#: writer repairs a sample a busy reader missed within a few dozen steps, not 3 s)
+FASTDDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")
+#: the variables by which a user names Fast DDS profiles of their own (the old name too)
+PROFILE_VARIABLES = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE")
 
 #: valid ROS_DOMAIN_ID values for Fast DDS on Linux (port formula limit)
 MAX_DOMAIN_ID = 232
@@ -61,6 +70,21 @@ def ensure_localhost_discovery(environ: MutableMapping[str, str] = os.environ) -
     return True
 
 
+def ensure_transport_defaults(environ: MutableMapping[str, str] = os.environ) -> None:
+    """:data:`TRANSPORT_DEFAULTS` and :data:`FASTDDS_PROFILE` where the user set none.
+
+    Must run before ``rclpy.init()``.  A profile of the user's (either variable, or
+    Fast DDS's ``DEFAULT_FASTDDS_PROFILES.xml`` in the working directory) is theirs:
+    then ours is not loaded, and they have its heartbeat to set themselves."""
+    for name, value in TRANSPORT_DEFAULTS.items():
+        environ.setdefault(name, value)
+    if any(environ.get(name, "").strip() for name in PROFILE_VARIABLES):
+        return
+    if Path("DEFAULT_FASTDDS_PROFILES.xml").is_file() or not FASTDDS_PROFILE.is_file():
+        return
+    environ["FASTDDS_DEFAULT_PROFILES_FILE"] = str(FASTDDS_PROFILE)
+
+
 def node_environment(
     domain_id: int | None = None,
     base: Mapping[str, str] | None = None,
@@ -72,7 +96,8 @@ def node_environment(
     * keeps the user's discovery choice, else sets LOCALHOST discovery;
     * ``domain_id`` (0..232) sets ROS_DOMAIN_ID; None keeps the inherited one;
     * PYTHONUNBUFFERED=1, so a child's log lines arrive as they are written;
-    * :data:`TRANSPORT_DEFAULTS` where the variable is not set already;
+    * :data:`TRANSPORT_DEFAULTS` and :data:`FASTDDS_PROFILE` where the user set none
+      (:func:`ensure_transport_defaults`);
     * ``extra`` is applied last.
 
     The child should be started with this interpreter (:func:`node_command`):
@@ -87,8 +112,7 @@ def node_environment(
             raise ValueError(f"ROS_DOMAIN_ID must be in 0..{MAX_DOMAIN_ID}, got {domain_id}")
         env["ROS_DOMAIN_ID"] = str(domain_id)
     env["PYTHONUNBUFFERED"] = "1"
-    for name, value in TRANSPORT_DEFAULTS.items():
-        env.setdefault(name, value)
+    ensure_transport_defaults(env)
     if extra:
         env.update({str(k): str(v) for k, v in extra.items()})
     return env

@@ -1,14 +1,17 @@
-"""A plain Foxglove WebSocket client (the ``websockets`` package) for test/test_live.py:
-connects, subscribes to every channel the server advertises, keeps every message."""
+"""A plain Foxglove WebSocket client (the ``websockets`` package): connects, subscribes
+to every channel the server advertises, keeps every message.  What test/test_live.py
+checks a live stream with, and the viewer ``abgs bench --live`` measures a run under
+(io/live.py is the server)."""
 
 from __future__ import annotations
 
 import json
 import struct
+import sys
 import threading
 import time
 
-from abgs_ros.io.live import SUBPROTOCOL
+from .live import SUBPROTOCOL
 
 _DATA = struct.Struct("<BIQ")  # opcode 1, subscription id, log time
 
@@ -98,3 +101,24 @@ class Viewer(threading.Thread):
             c["topic"]: (c["schemaName"], c.get("schemaEncoding", ""), c["schema"])
             for c in self.channels.values()
         }
+
+
+def main(argv: list[str]) -> int:
+    """``python -m abgs_ros.io.live_client PORT STEPS``: watch the server on
+    127.0.0.1:PORT until every per-step topic has STEPS messages (or the server
+    closes); print the count per topic as one JSON object.  abgs bench --live runs it
+    as a process of its own, at the lowest CPU priority: a viewer beside the run."""
+    from .runbag import STEP_TOPICS
+
+    port, steps = int(argv[0]), int(argv[1])
+    viewer = Viewer(port, {topic: steps for topic, _ in STEP_TOPICS})
+    viewer.run()
+    if viewer.error is not None:
+        print(f"live_client: error: {viewer.error}", file=sys.stderr)
+        return 1
+    print(json.dumps({topic: len(got) for topic, got in viewer.messages.items()}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
