@@ -31,7 +31,6 @@ import signal
 import subprocess
 import sys
 import time
-from array import array
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
@@ -137,21 +136,28 @@ class BagSink:
         self._batch.append((self._topics[topic], first_log_time_ns, step_ns, messages))
 
     def send_rows(
-        self, first_step: int, count: int, values: bytes, period_ns: int, wait: bool = True
+        self,
+        first_step: int,
+        count: int,
+        values,
+        period_ns: int,
+        wait: bool = True,
+        by_column: bool = False,
     ) -> bool:
-        """``count`` series rows of steps ``first_step``... as float64 bytes, row after row:
-        the helper makes the graph's messages of them (io/runbag.py step_messages) and
-        writes those (the in-process live view).  Without ``wait``, rows that would not
-        fit into the pipe now are not sent (False): the stepping thread then never waits
-        for a helper that is behind."""
+        """``count`` series rows of steps ``first_step``... as contiguous float64 values
+        (bytes or an array), row after row (``by_column``: column after column, as the
+        series' array holds them: no transposing copy here): the helper makes the graph's
+        messages of them (io/runbag.py step_messages) and writes those (the in-process
+        live view).  The values go as they are, after a small pickled header: no pickle
+        copies them.  Without ``wait``, rows that would not fit into the pipe now are not
+        sent (False): the stepping thread then never waits for a helper that is behind."""
         self._raise_reported()
         if not wait and _queued(self._out) > self._pipe_bytes // 2:
             return False  # SEND_ROWS_MAX rows fit into the other half
-        request = pickle.dumps(
-            ("rows", first_step, count, values, period_ns), pickle.HIGHEST_PROTOCOL
-        )
+        header = ("rows", first_step, count, period_ns, by_column)
         try:
-            self._out.send_bytes(request)
+            self._out.send_bytes(pickle.dumps(header, protocol=pickle.HIGHEST_PROTOCOL))
+            self._out.send_bytes(values)
         except OSError:
             self._raise_reported(wait_s=1.0)
             raise BagError(f"the bag writer process for {self.directory} died") from None
@@ -216,6 +222,21 @@ def _queued(connection: Connection) -> int:
     return struct.unpack("i", raw)[0]
 
 
+def lowest_priority() -> None:
+    """Every thread of this process, and those it starts, at the lowest CPU priority
+    Linux has (SCHED_IDLE: it runs on what the other processes leave; nice 19 still
+    took a few per cent of the stepping thread's core when the scheduler balanced a
+    busy helper's threads onto it)."""
+    for tid in os.listdir("/proc/self/task") if os.path.isdir("/proc/self/task") else ["0"]:
+        try:
+            os.sched_setscheduler(int(tid), os.SCHED_IDLE, os.sched_param(0))
+        except (OSError, AttributeError):  # not Linux, or not allowed: the next best
+            try:
+                os.setpriority(os.PRIO_PROCESS, int(tid), 19)
+            except OSError:
+                pass
+
+
 def _requests(requests: Connection):
     """The recorder's requests as they come, read on a thread of their own: a helper
     that is busy writing never leaves the pipe full, so the sender never waits."""
@@ -231,7 +252,10 @@ def _requests(requests: Connection):
                 # each write takes the writer's core from it for a moment
                 while not requests.poll(0):
                     time.sleep(READ_EVERY_S)
-                pending.put(pickle.loads(requests.recv_bytes()))
+                request = pickle.loads(requests.recv_bytes())
+                if request[0] == "rows":  # its values follow as they are
+                    request = (*request, requests.recv_bytes())
+                pending.put(request)
         except (EOFError, OSError):
             pending.put(None)
 
@@ -255,7 +279,7 @@ def _open(request):
     from .run_tee import RunTee
 
     if view.background:
-        os.nice(19)
+        lowest_priority()
 
     try:
         return RunTee(writer, view)
@@ -294,10 +318,8 @@ def _serve(requests: Connection, answers: Connection) -> int:
             elif kind == "rows":
                 from .runbag import step_messages
 
-                _, first, count, values, period_ns = request
-                flat = array("d", values).tolist()
-                width = len(flat) // max(count, 1)
-                rows = [flat[i : i + width] for i in range(0, len(flat), width)]
+                _, first, count, period_ns, by_column, values = request
+                rows = _rows(values, count, by_column)
                 every = writer.idle_every_steps(period_ns)  # no viewer: the markers' steps
                 for k, row in enumerate(rows, start=first):
                     if every and k % every:
@@ -328,6 +350,17 @@ def _serve(requests: Connection, answers: Connection) -> int:
         writer.close({"abgs_status": "incomplete"})
     _close_graph(1)
     return 1
+
+
+def _rows(values: bytes, count: int, by_column: bool) -> list[list[float]]:
+    """The rows of a "rows" request as lists of floats (bit for bit the values sent)."""
+    import numpy as np
+
+    flat = np.frombuffer(values, dtype=np.float64)
+    if not count:
+        return []
+    table = flat.reshape(-1, count).T if by_column else flat.reshape(count, -1)
+    return table.tolist()
 
 
 def _close_graph(status: int) -> None:

@@ -80,8 +80,11 @@ class InprocessLive:
         what the pipe has room for now: a helper that is behind gets the rest later."""
         while self.sent < series.stored:
             stop = min(series.stored, self.sent + SEND_ROWS_MAX)
-            values = series.row_bytes(self.sent, stop)
-            if not self.sink.send_rows(self.sent, stop - self.sent, values, self.period_ns, wait):
+            values = series.column_block(self.sent, stop)
+            count = stop - self.sent
+            if not self.sink.send_rows(
+                self.sent, count, values, self.period_ns, wait, by_column=True
+            ):
                 return
             self.sent = stop
         if waiting_rows and len(series) > self.sent:

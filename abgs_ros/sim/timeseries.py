@@ -171,10 +171,11 @@ class TimeSeries:
         """Rows already in the array (the rest wait in a list until the next block)."""
         return self._n
 
-    def row_bytes(self, start: int, stop: int) -> bytes:
-        """Rows ``start`` to ``stop`` (at most :attr:`stored`) as float64 bytes, row after
-        row: a copy of the array, no float converted (the live view sends these on)."""
-        return np.ascontiguousarray(self._data[:, start:stop].T).tobytes()
+    def column_block(self, start: int, stop: int) -> np.ndarray:
+        """Rows ``start`` to ``stop`` (at most :attr:`stored`) as one contiguous float64
+        array of shape ``(len(COLUMNS), stop - start)``, column after column: a copy of
+        the array's own layout, no float converted (the live view sends these on)."""
+        return np.ascontiguousarray(self._data[:, start:stop])
 
     def pending_bytes(self, start: int) -> bytes:
         """Rows ``start`` (at least :attr:`stored`) to the end, the waiting ones, as

@@ -4,7 +4,7 @@ Each engine (the in-process engine, and the graph in each layout asked for) runs
 same scenario in pairs, one after the other so they never share the cores: ``abgs run``
 without ``--live``, then with ``--live 127.0.0.1:PORT --pace 0 --live-wait`` and a
 viewer subscribed to every channel (io/live_client.py, a plain Foxglove WebSocket
-client, in a process of its own at the lowest CPU priority: a viewer beside the run,
+client, in a process of its own at the lowest CPU priority (SCHED_IDLE): a viewer beside the run,
 which takes what the run leaves of the cores, as Foxglove on another machine or a
 desktop's viewer would).  The step time is what
 the run's metrics.json says: the in-process engine's stepping wall time per step, the
@@ -17,13 +17,14 @@ agree (``--live`` changes no number), or the benchmark fails.
 from __future__ import annotations
 
 import json
-import os
 import socket
 import statistics
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from ...io.bag_sink import lowest_priority
 
 #: metrics that measure the machine, not the run
 TIMING_KEYS = ("wall_time_s", "real_time_factor", "median_step_us")
@@ -71,7 +72,7 @@ def run_once(engine: str, live: bool, scenario: str, mode: str, sets: list, step
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
-                preexec_fn=lambda: os.nice(19),
+                preexec_fn=lowest_priority,
             )
         proc = subprocess.Popen(
             cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
