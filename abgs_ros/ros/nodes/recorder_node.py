@@ -261,18 +261,27 @@ class Recorder:
 
     def wind_down(self, pause, plant_ended: bool = False) -> None:
         """Drain until the run is complete, ``pause()`` between batches; at most
-        ``drain_timeout_s`` after the plant finished (a dead controller's topics never
-        complete).  ``plant_ended``: the plant of this process has already finished."""
+        ``drain_timeout_s`` after the plant finished or left the graph (a dead
+        controller's topics never complete; a plant's last status can be lost with it).
+        ``plant_ended``: the plant of this process has already finished."""
         finished_at = time.monotonic() if plant_ended else None
         while not self.complete():
             self.drain()
-            if finished_at is None and self.status.get("state") == "finished":
+            if finished_at is None and (
+                self.status.get("state") == "finished" or self._plant_left()
+            ):
                 finished_at = time.monotonic()
             if finished_at is not None and time.monotonic() - finished_at > self.drain_timeout_s:
                 break  # record what came and say what is missing
             if not self.complete():
                 pause()
         self.drain()
+
+    def _plant_left(self) -> bool:
+        """The plant's publishers are gone from the graph after step 0: its end, said or
+        not (its last status can be lost with it), from which the drain timeout counts."""
+        clock = c.CLOCK_TOPIC.name
+        return self.counts[clock] > 0 and self.inbox.subscriptions[clock].get_publisher_count() == 0
 
     def _close_incomplete(self, why: str) -> None:
         try:

@@ -223,8 +223,8 @@ def _sweep_arguments(parser, number) -> None:
     parser.add_argument(
         "--live",
         action="store_true",
-        help="instead: the step with and without --live (a viewer subscribed), "
-        "in-process and in each of --layouts, --repeat pairs",
+        help="instead: the step without --live, with it and nobody watching, and with a "
+        "viewer subscribed; in-process and in each of --layouts, --repeat rounds",
     )
     parser.add_argument(
         "--sweep",

@@ -1,17 +1,18 @@
 """``abgs bench --live``: what ``--live`` adds to a run's step at ``--pace 0``.
 
 Each engine (the in-process engine, and the graph in each layout asked for) runs the
-same scenario in pairs, one after the other so they never share the cores: ``abgs run``
-without ``--live``, then with ``--live 127.0.0.1:PORT --pace 0 --live-wait`` and a
+same scenario in rounds of three, one after the other so they never share the cores:
+``abgs run`` without ``--live``; with ``--live 127.0.0.1:PORT --pace 0`` and nobody
+connected (what the server and the markers cost); and with ``--live-wait`` and a
 viewer subscribed to every channel (io/live_client.py, a plain Foxglove WebSocket
 client, in a process of its own at the lowest CPU priority (SCHED_IDLE): a viewer beside the run,
 which takes what the run leaves of the cores, as Foxglove on another machine or a
 desktop's viewer would).  The step time is what
 the run's metrics.json says: the in-process engine's stepping wall time per step, the
-graph's median lockstep step.  The figures are the medians over the pairs and their
-ratio, live to plain, and the ratio of the fastest runs of each (the figure this
-machine's noise, which only ever adds, disturbs least); each pair's metrics must
-agree (``--live`` changes no number), or the benchmark fails.
+graph's median lockstep step.  The figures are the medians over the rounds, their
+ratios to the plain run's, and the ratio of the fastest watched and plain runs (the
+figure this machine's noise, which only ever adds, disturbs least); a round's metrics
+must agree (``--live`` changes no number), or the benchmark fails.
 """
 
 from __future__ import annotations
@@ -48,11 +49,11 @@ def _step_us(metrics: dict) -> float:
     return 1e6 * metrics["wall_time_s"] / metrics["steps"]
 
 
-def run_once(engine: str, live: bool, scenario: str, mode: str, sets: list, steps: int = 0):
+def run_once(engine: str, live: str, scenario: str, mode: str, sets: list, steps: int = 0) -> dict:
     """One ``abgs run`` (``engine``: inprocess or a graph layout); its metrics.json.
-    ``live``: a viewer subscribed (a process of its own at the lowest CPU priority, as
-    a viewer beside the run) that leaves once it holds ``steps`` messages of every
-    per-step topic."""
+    ``live``: "" (no --live), "unwatched" (a server nobody connects to) or "watched"
+    (a viewer subscribed, a process of its own at the lowest CPU priority, that leaves
+    once it holds ``steps`` messages of every per-step topic)."""
     from ...io.runbag import STEP_TOPICS
 
     with tempfile.TemporaryDirectory(prefix="abgs-bench-live-") as tmp:
@@ -66,7 +67,9 @@ def run_once(engine: str, live: bool, scenario: str, mode: str, sets: list, step
         viewer = None
         if live:
             port = _free_port()
-            cmd += ["--live", f"127.0.0.1:{port}", "--pace", "0", "--live-wait", "120"]
+            cmd += ["--live", f"127.0.0.1:{port}", "--pace", "0"]
+        if live == "watched":
+            cmd += ["--live-wait", "120"]
             viewer = subprocess.Popen(
                 [sys.executable, "-m", "abgs_ros.io.live_client", str(port), str(steps)],
                 stdin=subprocess.DEVNULL,
@@ -104,36 +107,42 @@ def _finish(proc, what: str) -> str:
     return out.decode() if out is not None else ""
 
 
+#: the runs of one round, in order: without --live, --live with nobody connected,
+#: --live with a viewer subscribed
+KINDS = ("plain", "unwatched", "watched")
+
+
 def measure_live(
     engines=("inprocess", "composed"),
     scenario: str = "straight_dry",
     mode: str = "integrated",
     sets: list | None = None,
-    pairs: int = 5,
+    rounds: int = 5,
     progress=print,
 ) -> dict:
-    """Per engine: median step without and with ``--live``, their ratio, every pair."""
+    """Per engine: the median step of each kind of run (:data:`KINDS`) over ``rounds``
+    rounds, the ratios to the plain run's, and every run's step."""
     sets = list(sets or [])
-    figures: dict = {"scenario": scenario, "mode": mode, "pairs": pairs, "engines": {}}
+    figures: dict = {"scenario": scenario, "mode": mode, "rounds": rounds, "engines": {}}
     for engine in engines:
-        plain_us, live_us = [], []
-        for k in range(pairs):
-            progress(f"live: {engine}, pair {k + 1} of {pairs} ...")
-            plain = run_once(engine, False, scenario, mode, sets)
-            watched = run_once(engine, True, scenario, mode, sets, steps=plain["steps"])
-            if _numbers(plain) != _numbers(watched):
-                raise BenchFailed(f"{engine}: --live changed the run's metrics")
-            plain_us.append(_step_us(plain))
-            live_us.append(_step_us(watched))
-        plain_median, live_median = statistics.median(plain_us), statistics.median(live_us)
+        steps_us: dict[str, list[float]] = {kind: [] for kind in KINDS}
+        for k in range(rounds):
+            progress(f"live: {engine}, round {k + 1} of {rounds} ...")
+            plain = run_once(engine, "", scenario, mode, sets)
+            runs = {"plain": plain}
+            for kind in KINDS[1:]:
+                runs[kind] = run_once(engine, kind, scenario, mode, sets, steps=plain["steps"])
+                if _numbers(plain) != _numbers(runs[kind]):
+                    raise BenchFailed(f"{engine}: --live ({kind}) changed the run's metrics")
+            for kind, metrics in runs.items():
+                steps_us[kind].append(_step_us(metrics))
+        medians = {kind: statistics.median(v) for kind, v in steps_us.items()}
         figures["engines"][engine] = {
-            "plain_step_us": plain_median,
-            "live_step_us": live_median,
-            "live_to_plain_ratio": live_median / plain_median,
+            **{f"{kind}_step_us": medians[kind] for kind in KINDS},
+            **{f"{kind}_to_plain_ratio": medians[kind] / medians["plain"] for kind in KINDS[1:]},
             # the fastest run of each: what noise from the machine adds least to
-            "fastest_live_to_plain_ratio": min(live_us) / min(plain_us),
-            "plain_runs_us": plain_us,
-            "live_runs_us": live_us,
+            "fastest_watched_to_plain_ratio": min(steps_us["watched"]) / min(steps_us["plain"]),
+            "runs_us": steps_us,
         }
     return figures
 
@@ -146,13 +155,14 @@ def _numbers(metrics: dict) -> dict:
 
 def report(figures: dict) -> str:
     lines = [
-        f"--live at --pace 0, a viewer subscribed: {figures['scenario']} / {figures['mode']}, "
-        f"median of {figures['pairs']} pairs",
-        "engine       step [us]  live step [us]  live / plain  fastest live / plain",
+        f"--live at --pace 0: {figures['scenario']} / {figures['mode']}, "
+        f"median of {figures['rounds']} rounds",
+        "engine       step [us]   unwatched [us]  / plain   watched [us]  / plain  fastest / plain",
     ]
     for engine, f in figures["engines"].items():
         lines.append(
-            f"{engine:10} {f['plain_step_us']:11.1f} {f['live_step_us']:15.1f} "
-            f"{f['live_to_plain_ratio']:13.3f} {f['fastest_live_to_plain_ratio']:21.3f}"
+            f"{engine:10} {f['plain_step_us']:11.1f} {f['unwatched_step_us']:16.1f} "
+            f"{f['unwatched_to_plain_ratio']:8.3f} {f['watched_step_us']:14.1f} "
+            f"{f['watched_to_plain_ratio']:8.3f} {f['fastest_watched_to_plain_ratio']:16.3f}"
         )
     return "\n".join(lines)
