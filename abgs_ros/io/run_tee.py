@@ -117,7 +117,8 @@ class RunTee:
 
     def close_live(self) -> None:
         """The live server closed once its viewers left (at most ``wait_s``, or its
-        default linger: io/live.py); the markers' node destroyed."""
+        default linger: io/live.py); the markers' node stops publishing (it is destroyed
+        at the process's end, ros/nodes/marker_publisher.py close_all)."""
         if self.graph_markers is not None:
             self.graph_markers.close()
             self.graph_markers = None
