@@ -34,6 +34,7 @@ NOT_PHYSICS = {
     "missing_messages",
     "logs",
     "median_step_us",
+    "recorder_held_s",
     "run_id",
     "namespace",
     "layout",

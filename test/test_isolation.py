@@ -56,8 +56,9 @@ COASTING_ARGS = [a for k, v in COASTING.items() for a in ("--set", f"{k}={v}")]
 
 def test_three_graphs_on_one_domain_give_their_solo_numbers(spawn, ros_domain, tmp_path):
     """One graph in each layout at once on one domain.  Never a mix: each run gives
-    exactly its solo numbers, or (eight processes on two cores can starve a reader past
-    its history) fails saying what its recorder lost."""
+    exactly its solo numbers.  Eight processes on two cores starve a recorder in a
+    process of its own, and the plant holds its steps until it catches up (flow
+    control): nothing is lost."""
     runs = [
         ("straight_dry", "integrated", "composed"),
         ("straight_wet", "abs", "split"),
@@ -69,10 +70,7 @@ def test_three_graphs_on_one_domain_give_their_solo_numbers(spawn, ros_domain, t
     exact = []
     for (scenario, mode, layout), proc in zip(runs, procs, strict=True):
         status, _, err = finish(proc)
-        if status != 0:
-            assert status == 1 and "the recorder lost" in err, (layout, err)
-            assert not (tmp_path / scenario / "metrics.json").exists()
-            continue
+        assert status == 0, (layout, err)
         metrics = json.loads((tmp_path / scenario / "metrics.json").read_text())
         assert physics(metrics) == physics(reference(scenario, mode)), layout
         steps = metrics["steps"]
@@ -306,33 +304,87 @@ def pid_of(module: str, parent: int) -> int:
     raise LookupError(module)
 
 
-def test_a_recorder_that_falls_behind_is_exact_or_fails(spawn, ros_domain, tmp_path):
-    """Stopped for 3 s (3000 steps, more than the 2000 of history): either nothing was
-    lost and the run is exact, or no metrics.json and exit status 1; never a short
-    'did not stop' with status 0."""
+def wait_for_bag(out, timeout_s: float = 60.0) -> None:
+    """Until the recorder opened its bag: it has joined the run."""
+    deadline = time.monotonic() + timeout_s
+    while not list(out.glob("*.mcap")) and time.monotonic() < deadline:
+        time.sleep(0.1)
+
+
+def test_a_recorder_that_falls_behind_holds_the_plant(spawn, ros_domain, tmp_path):
+    """Stopped for 3 s (3000 steps, more than the 2000 of history): the plant holds its
+    steps once the recorder is RECORDER_SLACK_STEPS behind, and resumes when it catches
+    up, so nothing is lost and the run is exact."""
     import os
     import signal
 
     out = tmp_path / "stalled"
     # split: the recorder in a process of its own, which can be stopped alone
     run = abgs_run(spawn, ros_domain, "split_mu", "integrated", out, "--layout", "split")
-    deadline = time.monotonic() + 60
-    while not list(out.glob("*.mcap")) and time.monotonic() < deadline:
-        time.sleep(0.1)
+    wait_for_bag(out)
     time.sleep(1.5)
     recorder = pid_of(MODULES["recorder"], run.pid)
     os.kill(recorder, signal.SIGSTOP)
     time.sleep(3.0)
     os.kill(recorder, signal.SIGCONT)
     status, _, err = finish(run)
-    if status == 0:  # DDS held the backlog: then every message is there and every number right
-        metrics = json.loads((out / "metrics.json").read_text())
-        assert physics(metrics) == physics(reference("split_mu", "integrated"))
-        assert not metrics["missing_messages"] and not metrics["fallbacks"]
-        return
-    assert status == 1, err
-    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert status == 0, err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert physics(metrics) == physics(reference("split_mu", "integrated"))
+    assert not metrics["missing_messages"] and not metrics["fallbacks"]
+    assert set(per_step_counts(metrics).values()) == {metrics["steps"]}
+    # the plant waited for the stopped recorder (3 s, less the steps its slack allowed)
+    assert metrics["recorder_held_s"] > 1.0, metrics["recorder_held_s"]
+
+
+def test_a_recorder_that_stops_recording_fails_the_run(spawn, ros_domain, tmp_path):
+    """Nodes started by hand, the recorder in its own process, stopped for good: after
+    ``plant.recorder_timeout_s`` without progress the plant fails the run naming the
+    recorder and the parameter, and the recorder, woken, closes its bag as failed and
+    writes no metrics.json.  Never a wait for ever, never a short run with status 0."""
+    import os
+    import signal
+
+    from test_composed import params_file
+
+    from abgs_ros.io.bag import BagReader
+
+    out = tmp_path / "bag"
+    params = params_file(
+        tmp_path, out, "split_mu", "integrated", **{"plant.recorder_timeout_s": 1.0}
+    )
+    namespace = "/stopped_recorder"
+    ros = ["--ros-args", "--params-file", params, "-r", f"__ns:={namespace}"]
+    ros += ["-r", f"/clock:={namespace}/clock"]
+    recorder = spawn(python_cmd("-m", MODULES["recorder"], *ros), env=ros_domain)
+    lockstep = spawn(
+        python_cmd(
+            "-m",
+            "abgs_ros.ros.nodes.graph_node",
+            "--nodes",
+            "plant,slip_controller,steering_controller",
+            *ros,
+        ),
+        env=ros_domain,
+    )
+    wait_for_bag(out)
+    time.sleep(0.5)
+    os.kill(recorder.pid, signal.SIGSTOP)
+    started = time.monotonic()
+    try:
+        lockstep.wait(timeout=60)
+    finally:
+        os.kill(recorder.pid, signal.SIGCONT)
+    # the recorder's 1000 steps of slack, then 1 s without progress
+    assert time.monotonic() - started < 20
+    err = lockstep.err()
+    assert lockstep.returncode == 1, err
+    assert "the recorder is" in err and "plant.recorder_timeout_s" in err, err
+    assert "Traceback" not in err, err
+    recorder.wait(timeout=60)
+    assert recorder.returncode == 1, recorder.err()
     assert not (out / "metrics.json").exists()
+    assert BagReader(out).custom_data()["abgs_status"] == "failed"
 
 
 def test_a_controller_killed_during_start_up_fails_the_run_at_once(spawn, ros_domain, tmp_path):

@@ -2,17 +2,28 @@
 every scenario in every mode gives the numbers of the commit that
 test/data/ideal_baseline.json names, bit for bit.
 
-The digests are a pin of that commit's behaviour (scripts/ideal_baseline.py says how
-they were made and how to remake them from that commit), not an expectation of
-physics: the physics is tested against closed forms and independent references
-elsewhere.  Columns added since (the sensors' readings, the estimate) are not in the
-pin.
+The reference is that commit's own code, run on this machine from git
+(scripts/ideal_baseline.py --code): the last bit of libm's and numpy's elementary
+functions can depend on the CPU (numpy's AVX-512 exp; glibc's FMA variants, which
+change libm's exp here when switched off), and the ABS limit cycle carries such a bit
+into every column.  An AMD EPYC without AVX-512 gave other digests than the machine
+that made the file for 4 of the 37 runs, with the commit's own code as with today's.
+The stored digests are what that commit gave on the machine that pinned it, used
+only where git does not have the commit (a shallow clone, an sdist).  This is a
+pin of behaviour, not an expectation of physics: the physics is tested against
+closed forms and independent references elsewhere.  Columns added since (the
+sensors' readings, the estimate) are not in the pin.
 """
 
 from __future__ import annotations
 
+import io
 import json
+import os
+import subprocess
 import sys
+import tarfile
+import warnings
 from pathlib import Path
 
 import pytest
@@ -26,6 +37,42 @@ from abgs_ros.model.params import default_config_files, load_config  # noqa: E40
 
 BASELINE = json.loads((ROOT / "test" / "data" / "ideal_baseline.json").read_text())
 RUNS = sorted(BASELINE["runs"])
+
+
+def commit_digests(commit: str, tmp: Path) -> dict | None:
+    """The digests of ``commit``'s own code run here, or None when git cannot give it."""
+    archive = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", "--format=tar", commit], capture_output=True
+    )
+    if archive.returncode != 0:
+        return None
+    with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
+        tar.extractall(tmp, filter="data")
+    env = {k: v for k, v in os.environ.items() if k != "ABGS_CONFIG_DIR"}
+    made = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "ideal_baseline.py")]
+        + ["--code", str(tmp), "--out", "-"],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp,
+        timeout=900,
+    )
+    assert made.returncode == 0, made.stderr[-3000:]
+    return json.loads(made.stdout)["runs"]
+
+
+@pytest.fixture(scope="module")
+def pinned(tmp_path_factory) -> dict:
+    runs = commit_digests(BASELINE["commit"], tmp_path_factory.mktemp("pinned_commit"))
+    if runs is None:
+        warnings.warn(
+            f"git has no commit {BASELINE['commit'][:7]}: comparing with the digests it "
+            "gave on the machine that pinned it (exact only on a CPU like that one)",
+            stacklevel=1,
+        )
+        return BASELINE["runs"]
+    return runs
 
 
 @pytest.fixture(scope="module")
@@ -43,9 +90,9 @@ def test_the_pin_covers_every_scenario_and_mode(config):
 
 
 @pytest.mark.parametrize("run", RUNS)
-def test_today_numbers_bit_for_bit(config, run):
+def test_today_numbers_bit_for_bit(config, pinned, run):
     scenario, mode = run.split("/")
     got = ideal_baseline.column_digests(config, scenario, mode)
-    want = BASELINE["runs"][run]
+    want = {name: pinned[run][name] for name in BASELINE["runs"][run]}
     differ = sorted(name for name in want if got.get(name) != want[name])
     assert not differ, f"{run}: columns differ from {BASELINE['commit'][:7]}: {differ}"

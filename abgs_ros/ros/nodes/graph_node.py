@@ -128,7 +128,7 @@ class Host:
         self.loops: dict[str, ControllerLoop] = {}
         if PLANT in nodes:
             with as_node(PLANT):
-                self.plant = Plant(nodes[PLANT], settle)
+                self.plant = Plant(nodes[PLANT], settle, recorder_beside=RECORDER in nodes)
                 self.plant.open()  # the others join from its offer
             settle = 0.0
         for name in CONTROLLERS:

@@ -34,6 +34,7 @@ from ..transport.handshake import (
 )
 from ..transport.lockstep import (
     Inbox,
+    Progress,
     deliver_all,
     publishers_matched,
     subscriptions_matched,
@@ -58,6 +59,8 @@ CONTROLLERS = {i.topic: c.PRODUCERS[i.topic] for i in ACT.inputs}
 COMMANDS = tuple(CONTROLLERS)
 #: steps between two checks that each input still has exactly one publisher
 CROWD_CHECK_STEPS = 1024
+#: steps between two looks at the recorder's progress (contract.RECORDER_SLACK_STEPS)
+RECORDER_CHECK_STEPS = 128
 
 EXTRA_PARAMETERS = {
     "plant.fallback_timeout_s": (
@@ -70,6 +73,10 @@ EXTRA_PARAMETERS = {
         "hold the steps to wall time: 1 = real time, 2 twice as fast, 0 = as fast as "
         "possible (abgs run --live: 1)",
     ),
+    "plant.recorder_timeout_s": (
+        30.0,
+        "wall time a recorder far behind may go without progress before the run fails [s]",
+    ),
     "plant.wait_for": (
         "slip_controller,steering_controller,recorder",
         "nodes whose ready handshake step 0 waits for (comma-separated; '' for none)",
@@ -81,9 +88,11 @@ class Plant:
     """The plant's stages (sense, act) and its side of the run handshake.
 
     ``settle_s`` is how long its start-up check listens to the ROS graph (a node
-    composed with others in one process shares their discovery: once is enough)."""
+    composed with others in one process shares their discovery: once is enough).
+    ``recorder_beside``: the recorder drains on this plant's thread (graph_node.py), so
+    it is never behind and the plant does not watch its progress."""
 
-    def __init__(self, node, settle_s: float = DISCOVERY_SETTLE_S):
+    def __init__(self, node, settle_s: float = DISCOVERY_SETTLE_S, recorder_beside: bool = False):
         self.node = node
         declared = declare_config(node, EXTRA_PARAMETERS)
         self.config, run = declared.config, declared.run
@@ -97,6 +106,14 @@ class Plant:
         self.fallback_timeout_s = float(run["plant.fallback_timeout_s"])
         self.startup_timeout_s = float(run["plant.startup_timeout_s"])
         self.wait_for = {n.strip() for n in run["plant.wait_for"].split(",") if n.strip()}
+        self.recorder_timeout_s = float(run["plant.recorder_timeout_s"])
+        #: the recorder's progress, when the run waits for a recorder elsewhere
+        self._recorded = (
+            Progress(node, c.RECORDED_STEPS)
+            if "recorder" in self.wait_for and not recorder_beside
+            else None
+        )
+        self.recorder_held_s = 0.0  # wall time held for the recorder (flow control)
         self.period_ns = round(self.config.sim.control_period_s * NS)
         qos = c.lockstep_qos()
         self.pubs = {
@@ -327,11 +344,49 @@ class Plant:
             check_inputs(self.inbox, self._inputs, self.node)
         if session.step_index % self._heartbeat_steps == 0:
             self.publish_diagnostics()
+        if self._recorded is not None and session.step_index % RECORDER_CHECK_STEPS == 0:
+            self._hold_for_recorder()
         self._pacer.wait(session.step_index)  # between steps: no number depends on it
         now = self._clock()
         self._step_wall_s.append(now - self._previous)
         self._previous = now
         return False
+
+    def _hold_for_recorder(self) -> None:
+        """Flow control: while the recorder is more than RECORDER_SLACK_STEPS behind, hold
+        the steps until it is within half that.  Its readers hold LOCKSTEP_HISTORY_DEPTH
+        messages: a recorder starved of CPU then slows the run instead of losing
+        messages (and failing it).  Between steps, so no number depends on it.  A
+        recorder that leaves the graph is not waited for (where it is watched, its
+        absence fails the run); one that records nothing for ``plant.recorder_timeout_s``
+        fails it."""
+        recorded, step = self._recorded, self.session.step_index
+        if recorded is None or step - recorded.latest() <= c.RECORDER_SLACK_STEPS:
+            return
+        started = progressed = self._clock()
+        behind = seen = step - recorded.value
+        while step - recorded.latest() > c.RECORDER_SLACK_STEPS // 2:
+            now = self._clock()
+            if step - recorded.value < seen:
+                seen, progressed = step - recorded.value, now
+            elif recorded.publisher_count() == 0:
+                self.node.get_logger().warning(
+                    f"step {step}: the recorder left the graph; not waiting for it"
+                )
+                self._recorded = None
+                break
+            elif now - progressed > self.recorder_timeout_s:
+                raise RunFailed(
+                    f"the recorder is {seen} steps behind at step {step} and recorded "
+                    f"nothing for {self.recorder_timeout_s:g} s (stopped, or starved of "
+                    "CPU): plant.recorder_timeout_s"
+                )
+            recorded.wait(0.05)
+        held = self._clock() - started
+        self.recorder_held_s += held
+        self.node.get_logger().info(
+            f"step {step}: held {held:.3f} s for the recorder ({behind} steps behind)"
+        )
 
     def end_stepping(self) -> None:
         session = self.session
@@ -350,6 +405,7 @@ class Plant:
                     "stopped": session.stopped,
                     "fallbacks": self.events,
                     "median_step_us": 1e6 * statistics.median(step_wall_s) if step_wall_s else None,
+                    "recorder_held_s": self.recorder_held_s,
                 }
             )
         )

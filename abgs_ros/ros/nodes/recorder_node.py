@@ -110,6 +110,11 @@ class Recorder:
         self._names = [t.name for t in c.STEP_TOPICS]
         self.counts = {t.name: 0 for t in c.ALL_TOPICS}
         self._record_offer()
+        # flow control: the plant holds its steps while this is far behind
+        self._progress_pub = node.create_publisher(
+            c.message_class(c.UINT64), c.RECORDED_STEPS.name, c.progress_qos()
+        )
+        self._progress_msg = c.message_class(c.UINT64)()
         self.status: dict = {}
         self.events: list[dict] = []
 
@@ -179,6 +184,10 @@ class Recorder:
                 )
                 self.counts[topic.name] = first + len(batch)
                 n += len(batch)
+        recorded = self.counts[c.CLOCK_TOPIC.name]
+        if recorded != self._progress_msg.data:
+            self._progress_msg.data = recorded
+            self._progress_pub.publish(self._progress_msg)
         self.inbox.poll()  # events and status: after the steps they follow
         now_ns = max(self.counts[c.CLOCK_TOPIC.name] - 1, 0) * self.period_ns
         for topic in STATUS_TOPICS:
@@ -366,6 +375,7 @@ class Recorder:
         metrics["fallbacks"] = [e for e in self.events if e.get("kind") == "fallback"]
         metrics["events"] = self.events
         metrics["median_step_us"] = self.status.get("median_step_us")
+        metrics["recorder_held_s"] = self.status.get("recorder_held_s")
         write_text_atomic(self.out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
         self.node.get_logger().info(f"wrote {self.out} ({sum(self.counts.values())} messages)")
         return 0

@@ -23,6 +23,7 @@ import yaml
 from ... import shutdown
 from ...cliargs import Parser, live_args, number
 from ...errors import AbgsError, Interrupted
+from ...exit_deadline import exit_deadline
 from ...exit_status import BAD_INPUT, FAILED
 from ...io.bag import BagError, BagReader
 from ..transport.contract import CLOCK, message_class
@@ -258,10 +259,11 @@ def main(argv: list[str] | None = None) -> int:
 
     shutdown.install("replay")  # before rclpy's, which would shut the context under us
     node = None
+    status = FAILED
     try:
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node("replay")
-        return _checked(
+        status = _checked(
             lambda: replay(
                 node,
                 args.bag,
@@ -274,18 +276,22 @@ def main(argv: list[str] | None = None) -> int:
             )
         )
     except Interrupted as exc:  # a replay that is stopped has done its job: no message
-        return exc.exit_status
+        status = exc.exit_status
     except AbgsError as exc:  # no viewer within --live-wait
         print(f"abgs: error: {exc}", file=sys.stderr)
-        return exc.exit_status
+        status = exc.exit_status
     finally:
         if live is not None:
             live.close()  # after the server sent what it holds
         shutdown.ignore_further()
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        # the replay is over: a teardown that deadlocks in DDS ends the process with
+        # its status instead of keeping it alive (abgs_ros/exit_deadline.py)
+        with exit_deadline(status):
+            if node is not None:
+                node.destroy_node()
+            if rclpy.ok():
+                rclpy.shutdown()
+    return status
 
 
 if __name__ == "__main__":

@@ -29,12 +29,14 @@ another error (one line on stderr).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
 import uuid
 from collections.abc import Sequence
 
+from ...exit_deadline import exit_deadline
 from ..transport.env import ensure_localhost_discovery
 from . import msgfmt
 
@@ -308,17 +310,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv = sys.argv[1:]
     ours, init_args = _split_ros_args(argv)
     args = build_parser().parse_args(ours)
+    sessions: list[_Session] = []
+    status = _run(args, init_args, sessions)
+    if sessions:
+        # the answer is out: a teardown that deadlocks in DDS ends the process with this
+        # status instead of keeping it alive (abgs_ros/exit_deadline.py)
+        with exit_deadline(status), contextlib.suppress(KeyboardInterrupt):
+            sessions[0].close()
+    return status
+
+
+def _run(args, init_args, sessions: list) -> int:
+    """The verb's work and its exit status; the session it opened goes into ``sessions``
+    (closed by the caller)."""
     out = sys.stdout
-    session = None
     try:
-        try:
-            session = _Session(init_args)
-            if args.verb == "list":
-                return _cmd_list(args, session, out)
-            return _cmd_echo(args, session, out)
-        finally:
-            if session is not None:
-                session.close()
+        sessions.append(_Session(init_args))
+        if args.verb == "list":
+            return _cmd_list(args, sessions[0], out)
+        return _cmd_echo(args, sessions[0], out)
     except _Failure as exc:
         print(f"abgs topic {args.verb}: {exc}", file=sys.stderr)
         return exc.status

@@ -19,6 +19,7 @@ TWIST = "geometry_msgs/msg/TwistStamped"
 POSE = "geometry_msgs/msg/PoseStamped"
 ACCEL = "geometry_msgs/msg/AccelStamped"
 STRING = "std_msgs/msg/String"
+UINT64 = "std_msgs/msg/UInt64"
 IMU = "sensor_msgs/msg/Imu"
 TWIST_COVARIANCE = "geometry_msgs/msg/TwistWithCovarianceStamped"
 DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
@@ -65,6 +66,12 @@ DIAGNOSTICS = Topic("/diagnostics", DIAGNOSTIC_ARRAY, "plant", per_step=False)
 #: live server, and on the ROS graph from node ``viewer`` (ros/nodes/marker_publisher.py),
 #: outside the lockstep; no controller subscribes to it
 MARKERS = Topic("markers", MARKER_ARRAY, "recorder", per_step=False, ground_truth=True)
+#: the recorder's progress: how many steps it has taken off the wire (every /clock up to
+#: that step), published after each batch it writes.  The plant holds its steps while
+#: the recorder is more than RECORDER_SLACK_STEPS behind (flow control, docs/design.md
+#: section 3), so a recorder starved of CPU slows the run instead of losing messages.
+#: Not in the bag: it tells how the bag is being written, not what the run did.
+RECORDED_STEPS = Topic("diagnostics/recorded_steps", UINT64, "recorder", per_step=False)
 
 #: Per-step topics in the order the recorder writes one step's messages.
 STEP_TOPICS = (
@@ -88,7 +95,9 @@ STEP_TOPICS = (
 ALL_TOPICS = STEP_TOPICS + (EVENTS, RUN_STATUS, RUN_CONFIG, DIAGNOSTICS)
 #: topics of the bag that no node publishes (made by the bag's writer)
 VIEW_TOPICS = (MARKERS,)
-BY_NAME = {t.name: t for t in ALL_TOPICS + VIEW_TOPICS}
+#: topics of the graph that are not in the bag (the recorder's own)
+FLOW_TOPICS = (RECORDED_STEPS,)
+BY_NAME = {t.name: t for t in ALL_TOPICS + VIEW_TOPICS + FLOW_TOPICS}
 
 #: diagnostics/plant layout: yaw (exact; a quaternion does not round-trip a float64), F_z x4,
 #: applied brake torque x4, true slip x4, half-car state x8, true wheel spins x4 and the
@@ -128,6 +137,10 @@ STEPPING = "step 0 begins"
 #: batches (recorder.batch_period_s, 20 ms = 20 steps at 1 kHz); 2000 steps of history
 #: leave two seconds of slack, and the recorder's counts prove that nothing was dropped.
 LOCKSTEP_HISTORY_DEPTH = 2000
+#: how far the recorder may fall behind before the plant holds its steps: half the
+#: history, so that a reader's queue never overflows while the plant looks only every
+#: RECORDER_CHECK_STEPS (ros/nodes/plant_node.py)
+RECORDER_SLACK_STEPS = LOCKSTEP_HISTORY_DEPTH // 2
 
 
 def lockstep_qos():
@@ -155,6 +168,18 @@ def status_qos():
         depth=100,
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
+def progress_qos():
+    """The recorder's progress: reliable, keep-last(1), volatile (only the newest counts)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
     )
 
 

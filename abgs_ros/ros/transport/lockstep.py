@@ -14,7 +14,7 @@ from collections.abc import Iterable
 
 from ...errors import RunFailed
 from . import rclpy_adapter
-from .contract import STRING, Topic, lockstep_qos, message_class, status_qos
+from .contract import STRING, Topic, lockstep_qos, message_class, progress_qos, status_qos
 from .rclpy_adapter import take
 
 READY_TOPIC = Topic("diagnostics/ready", STRING, "every node", per_step=False)
@@ -137,6 +137,29 @@ class Inbox:
 
     def publisher_counts(self) -> dict[str, int]:
         return {name: sub.get_publisher_count() for name, sub in self.subscriptions.items()}
+
+
+class Progress:
+    """The highest count seen on a std_msgs/UInt64 topic (the recorder's recorded steps),
+    taken without waiting; ``wait`` blocks until a new one comes or ``timeout_s``."""
+
+    def __init__(self, node, topic: Topic):
+        self._cls = message_class(topic.type_name)
+        self.subscription = node.create_subscription(self._cls, topic.name, _noop, progress_qos())
+        self._wait_set = rclpy_adapter.WaitSet([self.subscription], node.context)
+        self.value = 0
+
+    def latest(self) -> int:
+        handle = self.subscription.handle
+        while (msg := take(handle, self._cls, False)) is not None:
+            self.value = max(self.value, int(msg.data))
+        return self.value
+
+    def wait(self, timeout_s: float) -> None:
+        self._wait_set.wait([self.subscription.handle], timeout_s)
+
+    def publisher_count(self) -> int:
+        return self.subscription.get_publisher_count()
 
 
 def wait_until(predicate, timeout_s: float, what: str, poll_s: float = 0.005) -> None:
