@@ -337,26 +337,21 @@ def test_a_recorder_that_falls_behind_holds_the_plant(spawn, ros_domain, tmp_pat
     assert metrics["recorder_held_s"] > 1.0, metrics["recorder_held_s"]
 
 
-def test_a_recorder_that_stops_recording_fails_the_run(spawn, ros_domain, tmp_path):
-    """Nodes started by hand, the recorder in its own process, stopped for good: after
-    ``plant.recorder_timeout_s`` without progress the plant fails the run naming the
-    recorder and the parameter, and the recorder, woken, closes its bag as failed and
-    writes no metrics.json.  Never a wait for ever, never a short run with status 0."""
-    import os
-    import signal
-
+def split_by_hand(spawn, env, tmp_path, **parameters):
+    """The split layout started by hand (``ros2 run`` of the recorder, and of ``graph``
+    for the lockstep half) on split_mu / integrated: (recorder, lockstep, bag dir)."""
+    import yaml
     from test_composed import params_file
 
-    from abgs_ros.io.bag import BagReader
-
     out = tmp_path / "bag"
-    params = params_file(
-        tmp_path, out, "split_mu", "integrated", **{"plant.recorder_timeout_s": 1.0}
-    )
-    namespace = "/stopped_recorder"
+    params = params_file(tmp_path, out, "split_mu", "integrated", **parameters)
+    document = yaml.safe_load(params.read_text())
+    document["/**"]["ros__parameters"]["recorder"]["drain_timeout_s"] = 2.0
+    params.write_text(yaml.safe_dump(document, sort_keys=False))
+    namespace = "/by_hand"
     ros = ["--ros-args", "--params-file", params, "-r", f"__ns:={namespace}"]
     ros += ["-r", f"/clock:={namespace}/clock"]
-    recorder = spawn(python_cmd("-m", MODULES["recorder"], *ros), env=ros_domain)
+    recorder = spawn(python_cmd("-m", MODULES["recorder"], *ros), env=env)
     lockstep = spawn(
         python_cmd(
             "-m",
@@ -365,10 +360,37 @@ def test_a_recorder_that_stops_recording_fails_the_run(spawn, ros_domain, tmp_pa
             "plant,slip_controller,steering_controller",
             *ros,
         ),
-        env=ros_domain,
+        env=env,
     )
     wait_for_bag(out)
     time.sleep(0.5)
+    return recorder, lockstep, out
+
+
+def assert_recorder_failed(recorder, out, *statuses: str) -> str:
+    """The recorder exited 1 without metrics.json, its bag marked one of ``statuses``."""
+    from abgs_ros.io.bag import BagReader
+
+    recorder.wait(timeout=60)
+    err = recorder.err()
+    assert recorder.returncode == 1, err
+    assert "Traceback" not in err, err
+    assert not (out / "metrics.json").exists()
+    assert BagReader(out).custom_data()["abgs_status"] in statuses
+    return err
+
+
+def test_a_recorder_that_stops_recording_fails_the_run(spawn, ros_domain, tmp_path):
+    """The recorder stopped for good: after ``plant.recorder_timeout_s`` without progress
+    the plant fails the run naming the recorder and the parameter, and the recorder,
+    woken, closes its bag and writes no metrics.json.  Never a wait for ever, never a
+    short run with status 0."""
+    import os
+    import signal
+
+    recorder, lockstep, out = split_by_hand(
+        spawn, ros_domain, tmp_path, **{"plant.recorder_timeout_s": 1.0}
+    )
     os.kill(recorder.pid, signal.SIGSTOP)
     started = time.monotonic()
     try:
@@ -381,10 +403,23 @@ def test_a_recorder_that_stops_recording_fails_the_run(spawn, ros_domain, tmp_pa
     assert lockstep.returncode == 1, err
     assert "the recorder is" in err and "plant.recorder_timeout_s" in err, err
     assert "Traceback" not in err, err
-    recorder.wait(timeout=60)
-    assert recorder.returncode == 1, recorder.err()
-    assert not (out / "metrics.json").exists()
-    assert BagReader(out).custom_data()["abgs_status"] == "failed"
+    # the plant's "interrupted" reaches it ("failed"), or leaves with the plant
+    assert_recorder_failed(recorder, out, "failed", "incomplete")
+
+
+def test_a_recorder_whose_plant_is_killed_writes_no_metrics(spawn, ros_domain, tmp_path):
+    """Nodes started by hand, the plant's process killed mid-run: its last status says
+    "running", and the recorder must not take the steps it got for the run (it did,
+    with status 0: a short run's metrics.json).  It fails in one line once its drain
+    timeout has passed."""
+    import os
+    import signal
+
+    recorder, lockstep, out = split_by_hand(spawn, ros_domain, tmp_path)
+    os.kill(lockstep.pid, signal.SIGKILL)
+    lockstep.wait(timeout=10)
+    err = assert_recorder_failed(recorder, out, "incomplete")
+    assert "no finished status from the plant" in err, err
 
 
 def test_a_controller_killed_during_start_up_fails_the_run_at_once(spawn, ros_domain, tmp_path):

@@ -322,7 +322,9 @@ class Recorder:
         return {name: n for name, n in missing.items() if c.BY_NAME[name].publisher not in replaced}
 
     def finish(self, interrupted: bool, status: str = "complete") -> int:
-        steps = self.status.get("steps")
+        # only a finished status says how many steps the run had: a plant that left
+        # without one (killed, or its last words lost with it) left an unknown run
+        steps = self.status.get("steps") if self.status.get("state") == "finished" else None
         missing = {
             t.name: steps - self.counts[t.name]
             for t in c.STEP_TOPICS
@@ -341,7 +343,8 @@ class Recorder:
         if steps is None:
             raise RunFailed(
                 f"no finished status from the plant within {self.drain_timeout_s:g} s of its "
-                f"end: the bag in {self.out} is incomplete and no metrics.json was written"
+                f"end (it left after {self.counts[c.CLOCK_TOPIC.name]} steps): the bag in "
+                f"{self.out} is incomplete and no metrics.json was written"
             )
         if lost:
             listing = ", ".join(f"{n} of {name}" for name, n in lost.items())
