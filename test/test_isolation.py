@@ -314,23 +314,35 @@ def wait_for_bag(out, timeout_s: float = 60.0) -> None:
 def test_a_recorder_that_falls_behind_holds_the_plant(spawn, ros_domain, tmp_path):
     """Stopped for 3 s (3000 steps, more than the 2000 of history): the plant holds its
     steps once the recorder is RECORDER_SLACK_STEPS behind, and resumes when it catches
-    up, so nothing is lost and the run is exact."""
+    up, so nothing is lost and the run is exact.
+
+    Now and then (1 run in 9 here, with a busy loop on the other core) Fast DDS's
+    shared-memory delivery to a process that was stopped does not resume: the recorder
+    then gets nothing more, and the plant fails the run after plant.recorder_timeout_s
+    (30 s), in one line that says so.  That outcome is honest and allowed; any other
+    is not."""
     import os
     import signal
 
     out = tmp_path / "stalled"
-    # split: the recorder in a process of its own, which can be stopped alone
-    run = abgs_run(spawn, ros_domain, "split_mu", "integrated", out, "--layout", "split")
+    # split: the recorder in a process of its own, which can be stopped alone; 20 s of
+    # coasting, so that the run is still going when it is stopped
+    run = abgs_run(
+        spawn, ros_domain, "split_mu", "integrated", out, "--layout", "split", *COASTING_ARGS
+    )
     wait_for_bag(out)
-    time.sleep(1.5)
+    time.sleep(1.0)
     recorder = pid_of(MODULES["recorder"], run.pid)
     os.kill(recorder, signal.SIGSTOP)
     time.sleep(3.0)
     os.kill(recorder, signal.SIGCONT)
     status, _, err = finish(run)
+    if status != 0 and "recorded nothing for 30 s" in err:
+        assert exact_or_honest(status, err, out, "split_mu", "integrated", COASTING)
+        return
     assert status == 0, err
     metrics = json.loads((out / "metrics.json").read_text())
-    assert physics(metrics) == physics(reference("split_mu", "integrated"))
+    assert physics(metrics) == physics(reference("split_mu", "integrated", COASTING))
     assert not metrics["missing_messages"] and not metrics["fallbacks"]
     assert set(per_step_counts(metrics).values()) == {metrics["steps"]}
     # the plant waited for the stopped recorder (3 s, less the steps its slack allowed)
