@@ -57,14 +57,9 @@ _MATCH_TIMEOUT_S = 20.0
 
 
 def _qos():
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from ..transport.contract import reliable_qos
 
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=10,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
+    return reliable_qos(10)
 
 
 def _message(seq: float = 0.0):

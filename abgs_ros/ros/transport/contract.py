@@ -143,44 +143,37 @@ LOCKSTEP_HISTORY_DEPTH = 2000
 RECORDER_SLACK_STEPS = LOCKSTEP_HISTORY_DEPTH // 2
 
 
+def reliable_qos(depth: int, transient_local: bool = False):
+    """Reliable, keep-last(``depth``), volatile or transient-local."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL
+        if transient_local
+        else DurabilityPolicy.VOLATILE,
+    )
+
+
 def lockstep_qos():
     """Reliable, keep-last(2000), volatile.
 
     Not keep-all: a reader that dies (a killed controller) stays matched until its
     lease runs out and never acknowledges, and a keep-all writer would then block and
     fail; keep-last lets the plant carry on with the fallback."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=LOCKSTEP_HISTORY_DEPTH,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
+    return reliable_qos(LOCKSTEP_HISTORY_DEPTH)
 
 
 def status_qos():
     """Run status and events: reliable and transient-local, so a late joiner still sees them."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=100,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    )
+    return reliable_qos(100, transient_local=True)
 
 
 def progress_qos():
     """The recorder's progress: reliable, keep-last(1), volatile (only the newest counts)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=1,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
+    return reliable_qos(1)
 
 
 def message_class(type_name: str):
