@@ -144,12 +144,17 @@ def test_a_dead_bag_writer_fails_the_run_in_one_line(spawn, ros_domain, tmp_path
         (["--nodes", "plant,nobody"], "unknown node(s) nobody"),
         (["--nodes", "recorder,slip_controller"], "without the plant"),
         (["--ros-args", "-p"], "--ros-args"),
+        # a node's own numbers: a NaN timeout ended in the watchdog's traceback
+        (["--ros-args", "-p", "plant.fallback_timeout_s:=.nan"], "plant.fallback_timeout_s"),
+        (["--ros-args", "-p", "plant.recorder_timeout_s:=-5.0"], "plant.recorder_timeout_s"),
+        (["--ros-args", "-p", "recorder.batch_period_s:=0.0"], "recorder.batch_period_s"),
     ],
 )
 def test_graph_refuses_a_set_it_cannot_drive(spawn, ros_domain, args, why):
     proc = spawn(python_cmd("-m", "abgs_ros.ros.nodes.graph_node", *args), env=ros_domain)
     assert proc.wait(timeout=30) == 2
-    lines = proc.err().strip().splitlines()
+    # the nodes built before the one refused may have logged (ROS logs go to stderr)
+    lines = [line for line in proc.err().strip().splitlines() if not line.startswith("[INFO]")]
     assert len(lines) == 1 and why in lines[0], lines
 
 

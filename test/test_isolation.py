@@ -419,6 +419,24 @@ def test_a_recorder_that_stops_recording_fails_the_run(spawn, ros_domain, tmp_pa
     assert_recorder_failed(recorder, out, "failed", "incomplete")
 
 
+def test_a_plant_whose_recorder_is_killed_fails(spawn, ros_domain, tmp_path):
+    """Nodes started by hand, the recorder killed mid-run: the plant holds for it, sees
+    it leave the graph (its DDS lease, about 20 s) and fails in one line; it used to
+    run on and exit 0 with nothing recording the run."""
+    import os
+    import signal
+
+    recorder, lockstep, out = split_by_hand(
+        spawn, ros_domain, tmp_path, **{"plant.recorder_timeout_s": 120.0}
+    )
+    os.kill(recorder.pid, signal.SIGKILL)
+    lockstep.wait(timeout=90)
+    err = lockstep.err()
+    assert lockstep.returncode == 1, err
+    assert "the recorder left the graph" in err and "Traceback" not in err, err
+    assert not (out / "metrics.json").exists()
+
+
 def test_a_recorder_whose_plant_is_killed_writes_no_metrics(spawn, ros_domain, tmp_path):
     """Nodes started by hand, the plant's process killed mid-run: its last status says
     "running", and the recorder must not take the steps it got for the run (it did,

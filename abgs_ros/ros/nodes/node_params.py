@@ -7,6 +7,7 @@ Defaults are the package's config/*.yaml; ``--ros-args --params-file F`` and
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -48,6 +49,18 @@ def _descriptor(key: str, value: Any) -> ParameterDescriptor:
     return d
 
 
+def _check_node_value(key: str, value: Any) -> None:
+    """A node's own number (timeouts, waits, pace) is finite and not negative, and a
+    period is more than 0: else ConfigError naming the key (a NaN timeout ended in a
+    traceback from the watchdog's timer, a negative one in a misleading error)."""
+    if not isinstance(value, float):
+        return
+    positive = key.endswith("_period_s")
+    if not math.isfinite(value) or value < 0.0 or (positive and value == 0.0):
+        allowed = "a finite number > 0" if positive else "a finite number >= 0"
+        raise ConfigError(key, f"{value!r} is not allowed; allowed: {allowed}")
+
+
 @dataclass
 class Declared:
     """What a node was given: the validated Config, the run values (run.* and the
@@ -87,6 +100,7 @@ def declare_config(node, extra: dict[str, tuple[Any, str]] | None = None) -> Dec
             run[key] = node.declare_parameter(key, default, descriptor).value
         except InvalidParameterTypeException as exc:
             raise ConfigError(key, f"wrong type ({exc})") from None
+        _check_node_value(key, run[key])
     config = load_config(flat=values)
     config.scenario(run["run.scenario"])
     if run["run.mode"] not in MODES:

@@ -357,9 +357,8 @@ class Plant:
         the steps until it is within half that.  Its readers hold LOCKSTEP_HISTORY_DEPTH
         messages: a recorder starved of CPU then slows the run instead of losing
         messages (and failing it).  Between steps, so no number depends on it.  A
-        recorder that leaves the graph is not waited for (where it is watched, its
-        absence fails the run); one that records nothing for ``plant.recorder_timeout_s``
-        fails it."""
+        recorder that leaves the graph, or records nothing for
+        ``plant.recorder_timeout_s``, fails the run."""
         recorded, step = self._recorded, self.session.step_index
         if recorded is None or step - recorded.latest() <= c.RECORDER_SLACK_STEPS:
             return
@@ -370,11 +369,12 @@ class Plant:
             if step - recorded.value < seen:
                 seen, progressed = step - recorded.value, now
             elif recorded.publisher_count() == 0:
-                self.node.get_logger().warning(
-                    f"step {step}: the recorder left the graph; not waiting for it"
+                # killed, or stopped past its DDS lease (about 20 s): the run it was to
+                # record is lost, and a plant that carried on would end "finished"
+                raise RunFailed(
+                    f"the recorder left the graph at step {step}, {seen} steps behind: "
+                    "the run is not recorded"
                 )
-                self._recorded = None
-                break
             elif now - progressed > self.recorder_timeout_s:
                 raise RunFailed(
                     f"the recorder is {seen} steps behind at step {step} and recorded "

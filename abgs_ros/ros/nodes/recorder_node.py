@@ -350,7 +350,8 @@ class Recorder:
             listing = ", ".join(f"{n} of {name}" for name, n in lost.items())
             raise RunFailed(
                 f"the recorder lost {sum(lost.values())} messages ({listing}) of "
-                f"{steps} steps: it fell behind (an overloaded machine?); the bag "
+                f"{steps} steps: it fell behind, or DDS stopped delivering to it (a "
+                f"stopped or starved recorder process); the bag "
                 f"in {self.out} is incomplete and no metrics.json was written"
             )
         from ...io.bag_series import series_from_bag
