@@ -145,8 +145,12 @@ def test_truncated_bag_replays_what_is_readable(bag, tmp_path):
     readable = sum(1 for _ in BagReader(cut).messages())
     assert 0 < readable < sum(BagReader(bag).message_counts().values())
     code, err = run_replay([str(cut), "--rate", "0"])
-    assert code == 0, err
+    # what is readable goes out, and the exit status says the bag was not whole (it was
+    # 0, as if the run had been replayed)
+    assert code == 1, err
     assert f"replay: {readable} messages" in err and "incomplete" in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("replay: error: the bag") and "damaged" in last, err
 
 
 def test_missing_bag_is_bad_input(tmp_path):

@@ -114,6 +114,9 @@ def replay(
         return FAILED
     while True:
         _publish_once(reader, selected, pubs, clock_pub, rate, log, live)
+        if reader.problems:  # what was readable went out; a damaged bag is no success
+            log(f"replay: error: the bag {bag} is damaged: {reader.problems[0]}")
+            return FAILED
         if not loop:
             return 0
         reader = BagReader(bag)
