@@ -27,7 +27,7 @@ from .cliargs import (
 from .errors import AbgsError, BadInput, Interrupted, RunFailed, io_error
 from .exit_status import FAILED, INTERRUPTED
 from .model.schema import MODES  # light: math and dataclasses only
-from .outputs import DirectoryLock, check_writable_dir, write_text_atomic
+from .outputs import DirectoryLock, check_writable_dir, clear_run_outputs, write_text_atomic
 
 # numba, numpy and the configuration load lazily (in the commands): the stop signals'
 # handlers are then in place before the slow imports, not after them
@@ -173,7 +173,7 @@ def _run_one(config, scenario, mode, engine, out, progress, write_series, graph,
             out.mkdir(parents=True, exist_ok=True)
             # a rerun that fails half-way must not leave the last run's metrics beside
             # this run's series
-            (out / "metrics.json").unlink(missing_ok=True)
+            clear_run_outputs(out)  # an earlier graph run's bag too
         except OSError as exc:
             raise io_error(exc, "create") from None
         if write_series:

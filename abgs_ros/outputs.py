@@ -22,6 +22,19 @@ NAME_MAX = 255  # bytes of one path component on Linux file systems
 #: what every temporary name matches (for clearing up after a killed writer)
 TEMPORARY_GLOB = ".*.tmp-*"
 
+#: the files a run of either engine leaves in its directory (and its bag's *.mcap)
+RUN_OUTPUTS = ("metrics.json", "metadata.yaml", "parameters.yaml", "timeseries.csv")
+
+
+def clear_run_outputs(directory: Path) -> None:
+    """Remove an earlier run's outputs from ``directory``, which now belongs to a new run:
+    an in-process run beside an old bag, or a graph run beside an old timeseries.csv,
+    left files that ``abgs replay`` and ``abgs report`` took for the new run's."""
+    for name in RUN_OUTPUTS:
+        (directory / name).unlink(missing_ok=True)
+    for bag in directory.glob("*.mcap"):
+        bag.unlink(missing_ok=True)
+
 
 def temporary_name(path: Path) -> Path:
     """``.NAME.tmp-PID`` beside ``path``: hidden, and never taken for the output itself."""

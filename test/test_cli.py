@@ -48,6 +48,19 @@ def test_run_writes_contract_metrics(tmp_path, capsys):
     assert "efficiency" in capsys.readouterr().out
 
 
+def test_a_run_clears_an_earlier_runs_outputs(tmp_path):
+    """A directory that held a graph run (a bag) and is given to an in-process run: the
+    old bag goes, so that replay and report cannot take it for the new run's (they
+    did: replay published the old mode's bag beside the new metrics.json)."""
+    (tmp_path / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    (tmp_path / "old_0.mcap").write_bytes(b"\x89MCAP0\r\n")
+    (tmp_path / "notes.txt").write_text("mine")
+    args = ["run", "--scenario", "straight_dry", "--mode", "abs", "--out", str(tmp_path)]
+    assert main(args) == 0
+    left = sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith("."))
+    assert left == ["metrics.json", "notes.txt", "parameters.yaml", "timeseries.csv"]
+
+
 def test_set_changes_the_run_and_the_digest(tmp_path):
     main(["run", "--scenario", "straight_wet_mu04", "--mode", "abs", "--out", str(tmp_path / "a")])
     main(

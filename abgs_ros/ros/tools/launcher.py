@@ -46,7 +46,7 @@ from ... import shutdown
 from ...errors import BadInput, Interrupted, RunFailed
 from ...exit_status import BAD_INPUT
 from ...model.params import Config, parameter_file
-from ...outputs import write_text_atomic
+from ...outputs import clear_run_outputs, write_text_atomic
 from ..transport.contract import STEPPING
 from ..transport.env import node_environment
 
@@ -226,8 +226,7 @@ def _prepare(
     file (in ``logs``, and a copy in ``out``); returns the file the nodes are given.
     ``watch``: the plant's and the recorder's parameters of a live run (:func:`watching`)."""
     out.mkdir(parents=True, exist_ok=True)
-    for stale in ("metrics.json", "metadata.yaml", "parameters.yaml"):
-        (out / stale).unlink(missing_ok=True)
+    clear_run_outputs(out)
     params = parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
     params["/**"]["ros__parameters"]["recorder"] = {"output_dir": str(out.resolve())}
     for node, values in (watch or {}).items():
