@@ -106,7 +106,9 @@ class BagReader:
                 raise TypeError("rosbag2_bagfile_information is not a mapping")
             listed = [str(p) for p in info.get("relative_file_paths") or []]
         except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError) as exc:
-            return None, f"{meta}: unreadable ({type(exc).__name__}: {exc})"
+            # one line: a YAML error's text spans several (the marked source line)
+            first = " ".join(str(exc).split())
+            return None, f"{meta}: unreadable ({type(exc).__name__}: {first})"
         if self.path.is_file() and self.path.name not in listed:
             return None, None
         return info, None
