@@ -146,6 +146,15 @@ def test_echo_unknown_topic_exits_2_with_one_line(spawn, ros_domain):
     assert "/abgs_test/nothing" in ours[0]
 
 
+@pytest.mark.parametrize("name", ["", "bad name!!"])
+def test_echo_of_a_name_ros_refuses_is_bad_input(spawn, ros_domain, name):
+    rc, out, err = finish(spawn(topic_cmd("echo", name, "--timeout", "1"), env=ros_domain))
+    assert rc == 2 and out == ""
+    ours = [line for line in err.strip().splitlines() if "RTPS_TRANSPORT_SHM" not in line]
+    assert len(ours) == 1 and "invalid topic name" in ours[0], err
+    assert ".c:" not in ours[0], err  # no rcl source location
+
+
 def test_echo_ctrl_c_exits_0(spawn, ros_domain, publisher):
     proc = spawn(topic_cmd("echo", WHEELS), env=ros_domain)
     deadline = time.monotonic() + RUN_TIMEOUT_S

@@ -21,7 +21,8 @@ subscription asks for RELIABLE only when every publisher found offers it
 publisher offers it (then latched samples are received too).
 
 Exit status: 0 on success, on Ctrl-C and on a closed output pipe; 2 when the
-topic did not appear within ``--timeout`` (one line on stderr); 1 when
+topic did not appear within ``--timeout`` or its name is not a ROS name (one line on
+stderr); 1 when
 ``--once``/``--count`` did not get its messages within ``--timeout`` or on
 another error (one line on stderr).
 """
@@ -43,6 +44,7 @@ from . import msgfmt
 EXIT_OK = 0
 EXIT_ERROR = 1
 EXIT_NO_TOPIC = 2
+EXIT_BAD_INPUT = 2
 
 DEFAULT_SPIN_TIME_S = 1.5
 DEFAULT_TIMEOUT_S = 10.0
@@ -236,7 +238,9 @@ def _resolve(node, topic: str) -> str:
         name = node.resolve_topic_name(name) if hasattr(node, "resolve_topic_name") else name
         validate_full_topic_name(name)
     except Exception as exc:  # noqa: BLE001 - rclpy raises several kinds
-        raise _Failure(f"invalid topic name {topic!r}: {exc}") from None
+        # bad input (2), in one line, without the rcl source location rclpy appends
+        why = str(exc).splitlines()[0].split(", at /")[0] if str(exc) else type(exc).__name__
+        raise _Failure(f"invalid topic name {topic!r}: {why}", EXIT_BAD_INPUT) from None
     return name
 
 
