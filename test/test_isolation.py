@@ -420,9 +420,9 @@ def test_a_recorder_that_stops_recording_fails_the_run(spawn, ros_domain, tmp_pa
 
 
 def test_a_plant_whose_recorder_is_killed_fails(spawn, ros_domain, tmp_path):
-    """Nodes started by hand, the recorder killed mid-run: the plant holds for it, sees
-    it leave the graph (its DDS lease, about 20 s) and fails in one line; it used to
-    run on and exit 0 with nothing recording the run."""
+    """Nodes started by hand, the recorder killed mid-run: the plant sees it leave the
+    graph (its DDS lease, about 20 s, for a killed process) and fails in one line; it
+    used to run on and exit 0 with nothing recording the run."""
     import os
     import signal
 

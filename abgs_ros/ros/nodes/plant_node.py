@@ -360,7 +360,10 @@ class Plant:
         recorder that leaves the graph, or records nothing for
         ``plant.recorder_timeout_s``, fails the run."""
         recorded, step = self._recorded, self.session.step_index
-        if recorded is None or step - recorded.latest() <= c.RECORDER_SLACK_STEPS:
+        if recorded is None:
+            return
+        self._check_recorder_here()
+        if step - recorded.latest() <= c.RECORDER_SLACK_STEPS:
             return
         started = progressed = self._clock()
         behind = seen = step - recorded.value
@@ -368,19 +371,13 @@ class Plant:
             now = self._clock()
             if step - recorded.value < seen:
                 seen, progressed = step - recorded.value, now
-            elif recorded.publisher_count() == 0:
-                # killed, or stopped past its DDS lease (about 20 s): the run it was to
-                # record is lost, and a plant that carried on would end "finished"
-                raise RunFailed(
-                    f"the recorder left the graph at step {step}, {seen} steps behind: "
-                    "the run is not recorded"
-                )
             elif now - progressed > self.recorder_timeout_s:
                 raise RunFailed(
                     f"the recorder is {seen} steps behind at step {step} and recorded "
                     f"nothing for {self.recorder_timeout_s:g} s (stopped, or starved of "
                     "CPU): plant.recorder_timeout_s"
                 )
+            self._check_recorder_here()
             recorded.wait(0.05)
         held = self._clock() - started
         self.recorder_held_s += held
@@ -388,8 +385,19 @@ class Plant:
             f"step {step}: held {held:.3f} s for the recorder ({behind} steps behind)"
         )
 
+    def _check_recorder_here(self) -> None:
+        """RunFailed once the recorder this run waits for has left the graph (killed, or
+        stopped past its DDS lease of about 20 s): a plant that carried on would end
+        "finished", exit 0, with nothing recording the run."""
+        if self._recorded is not None and self._recorded.gone():
+            raise RunFailed(
+                f"the recorder left the graph at step {self.session.step_index}: the run "
+                "is not recorded"
+            )
+
     def end_stepping(self) -> None:
         session = self.session
+        self._check_recorder_here()
         self.publish_diagnostics("finished")  # before run_status: that is the last word
         wall = self._clock() - self._started
         steps = session.step_index + 1

@@ -148,6 +148,7 @@ class Progress:
         self.subscription = node.create_subscription(self._cls, topic.name, _noop, progress_qos())
         self._wait_set = rclpy_adapter.WaitSet([self.subscription], node.context)
         self.value = 0
+        self._seen = False  # a publisher has been matched
 
     def latest(self) -> int:
         handle = self.subscription.handle
@@ -158,8 +159,12 @@ class Progress:
     def wait(self, timeout_s: float) -> None:
         self._wait_set.wait([self.subscription.handle], timeout_s)
 
-    def publisher_count(self) -> int:
-        return self.subscription.get_publisher_count()
+    def gone(self) -> bool:
+        """The publisher was here and has left (ended, killed, or stopped past its DDS
+        lease); False while it was never seen (discovery may still be on its way)."""
+        here = self.subscription.get_publisher_count() > 0
+        self._seen = self._seen or here
+        return self._seen and not here
 
 
 def wait_until(predicate, timeout_s: float, what: str, poll_s: float = 0.005) -> None:
