@@ -349,18 +349,18 @@ def test_a_recorder_that_falls_behind_holds_the_plant(spawn, ros_domain, tmp_pat
     assert metrics["recorder_held_s"] > 1.0, metrics["recorder_held_s"]
 
 
-def split_by_hand(spawn, env, tmp_path, **parameters):
+def split_by_hand(spawn, env, tmp_path, namespace="/by_hand", **parameters):
     """The split layout started by hand (``ros2 run`` of the recorder, and of ``graph``
     for the lockstep half) on split_mu / integrated: (recorder, lockstep, bag dir)."""
     import yaml
     from test_composed import params_file
 
+    tmp_path.mkdir(parents=True, exist_ok=True)
     out = tmp_path / "bag"
     params = params_file(tmp_path, out, "split_mu", "integrated", **parameters)
     document = yaml.safe_load(params.read_text())
     document["/**"]["ros__parameters"]["recorder"]["drain_timeout_s"] = 2.0
     params.write_text(yaml.safe_dump(document, sort_keys=False))
-    namespace = "/by_hand"
     ros = ["--ros-args", "--params-file", params, "-r", f"__ns:={namespace}"]
     ros += ["-r", f"/clock:={namespace}/clock"]
     recorder = spawn(python_cmd("-m", MODULES["recorder"], *ros), env=env)
@@ -419,36 +419,30 @@ def test_a_recorder_that_stops_recording_fails_the_run(spawn, ros_domain, tmp_pa
     assert_recorder_failed(recorder, out, "failed", "incomplete")
 
 
-def test_a_plant_whose_recorder_is_killed_fails(spawn, ros_domain, tmp_path):
-    """Nodes started by hand, the recorder killed mid-run: the plant sees it leave the
-    graph (its DDS lease, about 20 s, for a killed process) and fails in one line; it
-    used to run on and exit 0 with nothing recording the run."""
+def test_a_killed_plant_or_recorder_fails_the_other(spawn, ros_domain, tmp_path):
+    """Two graphs started by hand (split layout, namespaces of their own), one node
+    killed mid-run in each; a killed process leaves the DDS graph only when its lease
+    runs out (about 20 s), so both wait at once.
+    - The recorder killed: the plant sees it leave and fails in one line; it used to
+      run on and exit 0 with nothing recording the run.
+    - The plant killed: its last status says "running", and the recorder must not take
+      the steps it got for the run (it did, with status 0: a short run's metrics.json);
+      it fails in one line once its drain timeout has passed."""
     import os
     import signal
 
-    recorder, lockstep, out = split_by_hand(
-        spawn, ros_domain, tmp_path, **{"plant.recorder_timeout_s": 120.0}
+    recorder_a, lockstep_a, out_a = split_by_hand(
+        spawn, ros_domain, tmp_path / "a", "/by_hand_a", **{"plant.recorder_timeout_s": 120.0}
     )
-    os.kill(recorder.pid, signal.SIGKILL)
-    lockstep.wait(timeout=90)
-    err = lockstep.err()
-    assert lockstep.returncode == 1, err
+    recorder_b, lockstep_b, out_b = split_by_hand(spawn, ros_domain, tmp_path / "b", "/by_hand_b")
+    os.kill(recorder_a.pid, signal.SIGKILL)
+    os.kill(lockstep_b.pid, signal.SIGKILL)
+    lockstep_a.wait(timeout=90)
+    err = lockstep_a.err()
+    assert lockstep_a.returncode == 1, err
     assert "the recorder left the graph" in err and "Traceback" not in err, err
-    assert not (out / "metrics.json").exists()
-
-
-def test_a_recorder_whose_plant_is_killed_writes_no_metrics(spawn, ros_domain, tmp_path):
-    """Nodes started by hand, the plant's process killed mid-run: its last status says
-    "running", and the recorder must not take the steps it got for the run (it did,
-    with status 0: a short run's metrics.json).  It fails in one line once its drain
-    timeout has passed."""
-    import os
-    import signal
-
-    recorder, lockstep, out = split_by_hand(spawn, ros_domain, tmp_path)
-    os.kill(lockstep.pid, signal.SIGKILL)
-    lockstep.wait(timeout=10)
-    err = assert_recorder_failed(recorder, out, "incomplete")
+    assert not (out_a / "metrics.json").exists()
+    err = assert_recorder_failed(recorder_b, out_b, "incomplete")
     assert "no finished status from the plant" in err, err
 
 

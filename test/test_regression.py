@@ -39,8 +39,9 @@ BASELINE = json.loads((ROOT / "test" / "data" / "ideal_baseline.json").read_text
 RUNS = sorted(BASELINE["runs"])
 
 
-def commit_digests(commit: str, tmp: Path) -> dict | None:
-    """The digests of ``commit``'s own code run here, or None when git cannot give it."""
+def start_commit_digests(commit: str, tmp: Path) -> subprocess.Popen | None:
+    """A process printing the digests of ``commit``'s own code run here (it runs on the
+    other core while this one computes today's), or None when git cannot give it."""
     archive = subprocess.run(
         ["git", "-C", str(ROOT), "archive", "--format=tar", commit], capture_output=True
     )
@@ -49,30 +50,37 @@ def commit_digests(commit: str, tmp: Path) -> dict | None:
     with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
         tar.extractall(tmp, filter="data")
     env = {k: v for k, v in os.environ.items() if k != "ABGS_CONFIG_DIR"}
-    made = subprocess.run(
+    return subprocess.Popen(
         [sys.executable, str(ROOT / "scripts" / "ideal_baseline.py")]
         + ["--code", str(tmp), "--out", "-"],
-        capture_output=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
         text=True,
         env=env,
         cwd=tmp,
-        timeout=900,
     )
-    assert made.returncode == 0, made.stderr[-3000:]
-    return json.loads(made.stdout)["runs"]
 
 
 @pytest.fixture(scope="module")
-def pinned(tmp_path_factory) -> dict:
-    runs = commit_digests(BASELINE["commit"], tmp_path_factory.mktemp("pinned_commit"))
-    if runs is None:
-        warnings.warn(
-            f"git has no commit {BASELINE['commit'][:7]}: comparing with the digests it "
-            "gave on the machine that pinned it (exact only on a CPU like that one)",
-            stacklevel=1,
-        )
-        return BASELINE["runs"]
-    return runs
+def digests(tmp_path_factory, config) -> tuple[dict, dict]:
+    """(today's digests, the pinned commit's), every pinned run."""
+    made = start_commit_digests(BASELINE["commit"], tmp_path_factory.mktemp("pinned_commit"))
+    try:
+        today = {run: ideal_baseline.column_digests(config, *run.split("/")) for run in RUNS}
+        if made is None:
+            warnings.warn(
+                f"git has no commit {BASELINE['commit'][:7]}: comparing with the digests "
+                "it gave on the machine that pinned it (exact only on a CPU like that one)",
+                stacklevel=1,
+            )
+            return today, BASELINE["runs"]
+        out, err = made.communicate(timeout=900)
+    finally:
+        if made is not None and made.poll() is None:
+            made.kill()
+            made.wait()
+    assert made.returncode == 0, err[-3000:]
+    return today, json.loads(out)["runs"]
 
 
 @pytest.fixture(scope="module")
@@ -90,9 +98,9 @@ def test_the_pin_covers_every_scenario_and_mode(config):
 
 
 @pytest.mark.parametrize("run", RUNS)
-def test_today_numbers_bit_for_bit(config, pinned, run):
-    scenario, mode = run.split("/")
-    got = ideal_baseline.column_digests(config, scenario, mode)
+def test_today_numbers_bit_for_bit(digests, run):
+    today, pinned = digests
+    got = today[run]
     want = {name: pinned[run][name] for name in BASELINE["runs"][run]}
     differ = sorted(name for name in want if got.get(name) != want[name])
     assert not differ, f"{run}: columns differ from {BASELINE['commit'][:7]}: {differ}"
