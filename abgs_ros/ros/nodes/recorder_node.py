@@ -189,7 +189,7 @@ class Recorder:
             self._progress_msg.data = recorded
             self._progress_pub.publish(self._progress_msg)
         self.inbox.poll()  # events and status: after the steps they follow
-        now_ns = max(self.counts[c.CLOCK_TOPIC.name] - 1, 0) * self.period_ns
+        now_ns = max(recorded - 1, 0) * self.period_ns
         for topic in STATUS_TOPICS:
             queue = self.inbox.queues[topic.name]
             while queue:

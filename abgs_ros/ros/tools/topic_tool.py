@@ -38,13 +38,13 @@ import uuid
 from collections.abc import Sequence
 
 from ...exit_deadline import exit_deadline
+from ...exit_status import BAD_INPUT
 from ..transport.env import ensure_localhost_discovery
 from . import msgfmt
 
 EXIT_OK = 0
 EXIT_ERROR = 1
 EXIT_NO_TOPIC = 2
-EXIT_BAD_INPUT = 2
 
 DEFAULT_SPIN_TIME_S = 1.5
 DEFAULT_TIMEOUT_S = 10.0
@@ -240,7 +240,7 @@ def _resolve(node, topic: str) -> str:
     except Exception as exc:  # noqa: BLE001 - rclpy raises several kinds
         # bad input (2), in one line, without the rcl source location rclpy appends
         why = str(exc).splitlines()[0].split(", at /")[0] if str(exc) else type(exc).__name__
-        raise _Failure(f"invalid topic name {topic!r}: {why}", EXIT_BAD_INPUT) from None
+        raise _Failure(f"invalid topic name {topic!r}: {why}", BAD_INPUT) from None
     return name
 
 
