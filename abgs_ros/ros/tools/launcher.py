@@ -50,6 +50,8 @@ from ...outputs import clear_run_outputs, write_text_atomic
 from ..transport.contract import STEPPING
 from ..transport.env import node_environment
 
+#: what the plant says when its recorder left mid-run: the recorder's reason comes first
+RECORDER_LEFT = "the recorder left the graph"
 NODES = ("recorder", "slip_controller", "steering_controller", "plant")
 CONTROLLER_NODES = ("slip_controller", "steering_controller")
 MODULES = {
@@ -201,6 +203,9 @@ def _failure(procs: dict, layout: tuple, logs: Path):
             f"{name} was killed by {signal.Signals(-bad[name]).name} (logs in {logs})"
         )
     line = _error_line(logs / f"{name}.log")
+    recorder = next(p.name for p in layout if "recorder" in p.nodes)
+    if RECORDER_LEFT in line and codes.get(recorder) is None:
+        return None  # the recorder's own exit, on its way, says why it left
     if bad[name] == BAD_INPUT:
         return BadInput(f"{name}: {line}")
     return GraphError(f"{name} exited with status {bad[name]} (logs in {logs}): {line}")
