@@ -15,6 +15,7 @@ from test_graph import physics  # what a graph run must share with the in-proces
 from abgs_ros.io.runbag import STEP_TOPICS
 from abgs_ros.model.params import load_config
 from abgs_ros.ros.tools.launcher import MODULES
+from abgs_ros.ros.transport.contract import RECORDER_SLACK_STEPS
 from abgs_ros.sim.engine import run_inprocess
 from abgs_ros.sim.metrics import compute_metrics
 
@@ -345,8 +346,13 @@ def test_a_recorder_that_falls_behind_holds_the_plant(spawn, ros_domain, tmp_pat
     assert physics(metrics) == physics(reference("split_mu", "integrated", COASTING))
     assert not metrics["missing_messages"] and not metrics["fallbacks"]
     assert set(per_step_counts(metrics).values()) == {metrics["steps"]}
-    # the plant waited for the stopped recorder (3 s, less the steps its slack allowed)
-    assert metrics["recorder_held_s"] > 1.0, metrics["recorder_held_s"]
+    # the plant waited for the stopped recorder: 3 s, less the time its steps took to get
+    # RECORDER_SLACK_STEPS ahead (at its pace outside the holds; on a machine so busy
+    # that it could not get that far ahead in 3 s, it had no reason to hold)
+    held = metrics["recorder_held_s"]
+    steps_per_s = metrics["steps"] / (metrics["wall_time_s"] - held)
+    if 3.0 - RECORDER_SLACK_STEPS / steps_per_s > 1.5:
+        assert held > 1.0, (held, steps_per_s)
 
 
 def split_by_hand(spawn, env, tmp_path, namespace="/by_hand", **parameters):
@@ -422,7 +428,7 @@ def test_a_recorder_that_stops_recording_fails_the_run(spawn, ros_domain, tmp_pa
 def test_a_killed_plant_or_recorder_fails_the_other(spawn, ros_domain, tmp_path):
     """Two graphs started by hand (split layout, namespaces of their own), one node
     killed mid-run in each; a killed process leaves the DDS graph only when its lease
-    runs out (about 20 s), so both wait at once.
+    runs out (6 s, abgs_ros/ros/transport/fastdds_profile.xml), so both wait at once.
     - The recorder killed: the plant sees it leave and fails in one line; it used to
       run on and exit 0 with nothing recording the run.
     - The plant killed: its last status says "running", and the recorder must not take
@@ -444,6 +450,36 @@ def test_a_killed_plant_or_recorder_fails_the_other(spawn, ros_domain, tmp_path)
     assert not (out_a / "metrics.json").exists()
     err = assert_recorder_failed(recorder_b, out_b, "incomplete")
     assert "no finished status from the plant" in err, err
+
+
+def test_a_plant_gone_before_step_0_ends_the_recorders_wait():
+    """The window the by-hand test above hits only now and then: the plant killed after
+    the recorder's ready but before its first step.  The recorder had counted the
+    plant's leaving only after a recorded step, and waited for step 0 for ever (a CI run
+    hung there).  Its wait must end ``drain_timeout_s`` after the plant's publishers
+    are gone, whatever it has recorded."""
+    from types import SimpleNamespace
+
+    from abgs_ros.ros.nodes.recorder_node import Recorder
+    from abgs_ros.ros.transport import contract as c
+
+    clock = SimpleNamespace(get_publisher_count=lambda: 0)  # the plant has left
+    recorder = object.__new__(Recorder)
+    recorder.status = {"state": "running", "steps": 0}
+    recorder.counts = {t.name: 0 for t in c.STEP_TOPICS}
+    recorder.inbox = SimpleNamespace(subscriptions={c.CLOCK_TOPIC.name: clock})
+    recorder.drain_timeout_s = 0.2
+    recorder.drain = lambda: 0
+    pauses = []
+
+    def pause():
+        pauses.append(time.monotonic())
+        assert len(pauses) < 200, "the recorder still waits 2 s after the plant left"
+        time.sleep(0.01)
+
+    started = time.monotonic()
+    recorder.wind_down(pause)
+    assert 0.2 <= time.monotonic() - started < 1.5
 
 
 def test_a_controller_killed_during_start_up_fails_the_run_at_once(spawn, ros_domain, tmp_path):

@@ -1,7 +1,7 @@
 """Bounded memory: reading a long run's bag and computing its metrics (what the recorder
 does after a run) grows with the time series, not with the bag's messages.
 
-A 20 s and a 100 s run (no braking, so the car rolls to the time limit) are written as
+A 10 s and a 60 s run (no braking, so the car rolls to the time limit) are written as
 graph bags; a fresh process per bag measures its peak RSS (ru_maxrss) before and after
 series_from_bag + compute_metrics.  The time series is 52 float64 columns at 1000 steps
 per simulated second, 416 kB/s; the growth of the increment between the two bags per
@@ -29,6 +29,8 @@ from abgs_ros.sim.timeseries import COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 SERIES_BYTES_PER_S = len(COLUMNS) * 8 * 1000  # 416 kB per simulated second
+#: a short and a long run [s]: the growth between them is per simulated second
+DURATIONS_S = (10.0, 60.0)
 FACTOR = 4  # the reader's per-topic arrays, the series, the metrics' temporaries
 
 _MEASURE = textwrap.dedent("""
@@ -72,7 +74,7 @@ def _config(duration: float):
 @pytest.fixture(scope="module")
 def bags(tmp_path_factory):
     out = {}
-    for duration in (20.0, 100.0):
+    for duration in DURATIONS_S:
         config = _config(duration)
         result = run_inprocess(config, "straight_dry", "integrated")
         directory = tmp_path_factory.mktemp("memory") / f"run{duration:.0f}"
@@ -100,15 +102,16 @@ def _measure(bag: Path, duration: float) -> dict:
 
 
 def test_reading_a_long_bag_grows_with_the_series_not_the_messages(bags):
-    short, long_ = (_measure(bags[d][0], d) for d in (20.0, 100.0))
-    for got, duration in ((short, 20.0), (long_, 100.0)):
+    short, long_ = (_measure(bags[d][0], d) for d in DURATIONS_S)
+    for got, duration in zip((short, long_), DURATIONS_S):
         assert got["steps"] == got["metrics_steps"] == bags[duration][1]
         assert got["steps"] == round(duration * 1000) + 1  # the whole bag was read
-    per_second = (long_["increment_kb"] - short["increment_kb"]) * 1024 / 80.0
+    span_s = DURATIONS_S[1] - DURATIONS_S[0]
+    per_second = (long_["increment_kb"] - short["increment_kb"]) * 1024 / span_s
     bound = FACTOR * SERIES_BYTES_PER_S
     assert per_second < bound, (
         f"{per_second / 1e6:.2f} MB per simulated second (bound "
         f"{bound / 1e6:.2f}): {short}, {long_}"
     )
-    # and absolutely: a 100 s run's metrics phase stays far below the 2 GB a 200 s run took
-    assert long_["increment_kb"] * 1024 < 100 * FACTOR * SERIES_BYTES_PER_S
+    # and absolutely: a long run's metrics phase stays far below the 2 GB a 200 s run took
+    assert long_["increment_kb"] * 1024 < DURATIONS_S[1] * FACTOR * SERIES_BYTES_PER_S

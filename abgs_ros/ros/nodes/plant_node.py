@@ -387,7 +387,7 @@ class Plant:
 
     def _check_recorder_here(self) -> None:
         """RunFailed once the recorder this run waits for has left the graph (killed, or
-        stopped past its DDS lease of about 20 s): a plant that carried on would end
+        stopped past its DDS lease of 6 s): a plant that carried on would end
         "finished", exit 0, with nothing recording the run."""
         if self._recorded is not None and self._recorded.gone():
             raise RunFailed(

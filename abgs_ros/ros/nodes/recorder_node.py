@@ -214,12 +214,29 @@ class Recorder:
         return n
 
     def complete(self) -> bool:
+        """The plant finished and every message of its steps is here.  Of a controller
+        the plant replaced at step k, the steps before k - 1: the plant had its command
+        of step k - 1, so it had published all of step k - 2 (and what it sends late
+        belongs to no step); waiting for more only ran the drain timeout out."""
         steps = self.status.get("steps")
-        return (
-            self.status.get("state") == "finished"
-            and steps is not None
-            and all(self.counts[t.name] >= steps for t in c.STEP_TOPICS)
-        )
+        if self.status.get("state") != "finished" or steps is None:
+            return False
+        replaced = self._replaced()
+
+        def expected(topic: c.Topic) -> int:
+            at = replaced.get(topic.publisher)
+            return steps if at is None else min(steps, max(at - 1, 0))
+
+        return all(self.counts[t.name] >= expected(t) for t in c.STEP_TOPICS)
+
+    def _replaced(self) -> dict[str, int]:
+        """Controller -> the step at which the plant replaced it by its fallback."""
+        replaced: dict[str, int] = {}
+        for event in self.events:
+            if event.get("kind") == "fallback":
+                who, step = event.get("controller"), int(event.get("step", 0))
+                replaced[who] = min(step, replaced.get(who, step))
+        return replaced
 
     def matched(self) -> bool:
         self.membership.check()
@@ -231,6 +248,7 @@ class Recorder:
         if self.live_wait_s > 0:  # the plant waits for our ready: step 0 waits for a viewer
             self.writer.wait_for_viewer()
         self.membership.ready()
+        self.node.get_logger().info(f"recording run {self.membership.run_id} in {self.out}")
 
     @contextmanager
     def guard(self):
@@ -287,10 +305,12 @@ class Recorder:
         self.drain()
 
     def _plant_left(self) -> bool:
-        """The plant's publishers are gone from the graph after step 0: its end, said or
-        not (its last status can be lost with it), from which the drain timeout counts."""
-        clock = c.CLOCK_TOPIC.name
-        return self.counts[clock] > 0 and self.inbox.subscriptions[clock].get_publisher_count() == 0
+        """The plant's publishers are gone from the graph: its end, said or not (its last
+        status can be lost with it), from which the drain timeout counts.  Asked only
+        once the recorder has begun, when every topic had its publisher: a plant killed
+        between the handshake and step 0 has left too (the recorder waited for its steps
+        for ever)."""
+        return self.inbox.subscriptions[c.CLOCK_TOPIC.name].get_publisher_count() == 0
 
     def _close_incomplete(self, why: str) -> None:
         try:
@@ -318,7 +338,7 @@ class Recorder:
     def _unexplained(self, missing: dict) -> dict:
         """Missing messages no fallback accounts for (a replaced controller's topics
         end early; anything else lost means the bag does not hold the run)."""
-        replaced = {e.get("controller") for e in self.events if e.get("kind") == "fallback"}
+        replaced = self._replaced()
         return {name: n for name, n in missing.items() if c.BY_NAME[name].publisher not in replaced}
 
     def finish(self, interrupted: bool, status: str = "complete") -> int:

@@ -11,9 +11,31 @@
   recorder says so and the run fails), or a controller waits past the plant's fallback
   timeout.  Every 20 ms, a repair comes within a few dozen steps.  ROS QoS (history,
   depth, reliability, durability) still comes from the nodes.
+
+  A participant that announces itself every second and is dropped after 6 s of silence
+  (Fast DDS: every 3 s, dropped after 20 s): a killed node leaves its peers' graph within
+  6 s.  Until then its readers stay matched, and every publish to a dead reader's full
+  shared-memory port costs time: a plant whose controller was killed stepped at 2.2 ms
+  instead of 0.8 ms until the lease ran out (docs/design.md section 12).
 -->
 <dds xmlns="http://www.eprosima.com">
   <profiles>
+    <participant profile_name="abgs_default_participant" is_default_profile="true">
+      <rtps>
+        <builtin>
+          <discovery_config>
+            <leaseDuration>
+              <sec>6</sec>
+              <nanosec>0</nanosec>
+            </leaseDuration>
+            <leaseAnnouncement>
+              <sec>1</sec>
+              <nanosec>0</nanosec>
+            </leaseAnnouncement>
+          </discovery_config>
+        </builtin>
+      </rtps>
+    </participant>
     <data_writer profile_name="abgs_default_writer" is_default_profile="true">
       <times>
         <heartbeat_period>
