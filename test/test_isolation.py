@@ -114,6 +114,13 @@ def test_a_second_graph_in_one_namespace_refuses_at_once(spawn, ros_domain, tmp_
     or fails saying why, never a mix: if DDS discovery shows the two graphs to each
     other late (it took 0.1-2.5 s here), the second may run alone, or make the first
     void its run."""
+    # four processes step at about real time: 10 s of coasting outlast the second's
+    # start-up and refusal (a few seconds) as 20 s do composed
+    coasting = (
+        dict(COASTING, **{"scenarios.split_mu.duration_s": 10.0})
+        if layout == "processes"
+        else COASTING
+    )
     first = abgs_run(
         spawn,
         ros_domain,
@@ -124,7 +131,7 @@ def test_a_second_graph_in_one_namespace_refuses_at_once(spawn, ros_domain, tmp_
         "/shared",
         "--layout",
         layout,
-        *COASTING_ARGS,
+        *[a for k, v in coasting.items() for a in ("--set", f"{k}={v}")],
     )
     deadline = time.monotonic() + 60
     while not list((tmp_path / "first").glob("*.mcap")) and time.monotonic() < deadline:
@@ -142,7 +149,7 @@ def test_a_second_graph_in_one_namespace_refuses_at_once(spawn, ros_domain, tmp_
     # a second graph that saw the first only after its plant's publishers were made may
     # void the first (two publishers on its inputs): honest, never mixed
     status, _, first_err = finish(first)
-    exact_or_honest(status, first_err, tmp_path / "first", "split_mu", "integrated", COASTING)
+    exact_or_honest(status, first_err, tmp_path / "first", "split_mu", "integrated", coasting)
 
 
 def node(spawn, env, name, *params):

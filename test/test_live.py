@@ -189,12 +189,15 @@ def test_the_markers_are_on_the_ros_graph(spawn, tmp_path, ros_domain, layout):
         ),
         env=ros_domain,
     )  # fmt: skip
-    # 20 s of coasting: seconds of wall time for the echo to find the topic
+    # coasting, seconds of wall time for the echo to find the topic: 20 s composed, 10 s
+    # in four processes (they step at about real time)
+    duration_s = 10.0 if layout == "processes" else 20.0
     run = spawn(
         abgs(
             "run", "--engine", "graph", "--layout", layout, "--scenario", SCENARIO,
             "--namespace", namespace, "--out", out,
             "--set", f"scenarios.{SCENARIO}.brake_request_nm=0",
+            "--set", f"scenarios.{SCENARIO}.duration_s={duration_s}",
         ),
         env=ros_domain,
     )  # fmt: skip
