@@ -133,7 +133,14 @@ def run_one(
 
     config.scenario(scenario)  # validates the name before anything starts
     graph = {"namespace": namespace, "layout": layout}
-    with DirectoryLock(out, "run") if out is not None else contextlib.nullcontext():
+    with contextlib.ExitStack() as held:
+        if out is not None:
+            held.enter_context(DirectoryLock(out, "run"))
+            if engine != "graph":
+                # what a recorder writes, the in-process engine writes too: a recorder
+                # started by hand into ``out`` holds it (a graph's own recorder takes
+                # this lock in its process; the launcher looks before it clears out)
+                held.enter_context(DirectoryLock(out, "recorder"))
         return _run_one(config, scenario, mode, engine, out, progress, write_series, graph, live)
 
 

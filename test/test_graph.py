@@ -273,6 +273,26 @@ def test_killed_slip_controller_falls_back(config, tmp_path):
     assert graph["stopping_distance_m"] > reference["stopping_distance_m"]
 
 
+def test_report_refuses_another_runs_metrics_beside_the_bag(straight_dry_run, tmp_path, capsys):
+    """A metrics.json of another run beside a graph bag (two runs' files in one
+    directory) is not taken for the bag's: the report is of the bag, marked incomplete,
+    exit 1, saying whose files they are."""
+    import shutil
+
+    from abgs_ros.cli import main as abgs
+
+    out, graph = straight_dry_run
+    mixed = tmp_path / "mixed"
+    shutil.copytree(out, mixed, ignore=shutil.ignore_patterns(".abgs-*"))
+    other = dict(graph, run_id="0123456789ab", stopping_distance_m=1.0)
+    (mixed / "metrics.json").write_text(json.dumps(other))
+    assert abgs(["report", str(mixed), "--out", str(tmp_path / "report")]) == 1
+    err = capsys.readouterr().err
+    assert f"metrics.json is of run 0123456789ab, the bag of run {graph['run_id']}" in err, err
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert repr(graph["stopping_distance_m"]) in text and "| 1.0 |" not in text
+
+
 def test_report_on_a_graph_bag(straight_dry_run, tmp_path):
     """abgs report reads the bag itself (no timeseries.csv): every figure, and its numbers."""
     from test_report import EXPECTED, check_png

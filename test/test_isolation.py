@@ -157,11 +157,48 @@ def node(spawn, env, name, *params):
     return spawn(python_cmd("-m", MODULES[name], "--ros-args", *args), env=env)
 
 
+def held(lock) -> bool:
+    """Another process holds the flock on ``lock`` (outputs.DirectoryLock)."""
+    import fcntl
+    import os
+
+    try:
+        fd = os.open(lock, os.O_RDONLY)
+    except FileNotFoundError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)  # and with it our lock, if we got it
+    return False
+
+
 def test_nodes_started_by_hand_adopt_the_plants_parameters(spawn, ros_domain, tmp_path):
-    """The plant alone is told the scenario and the mass; the metrics are of that run."""
+    """The plant alone is told the scenario and the mass; the metrics are of that run.
+
+    The directory held an earlier in-process run (another scenario, another mass): the
+    recorder clears its files and writes this run's parameters.yaml (the earlier
+    timeseries.csv and parameters.yaml stayed, and ``abgs report`` drew that run's
+    series under this run's title, exit 0).  While the recorder holds the directory, an
+    in-process run into it is refused and touches nothing (it wrote beside the bag)."""
+    from abgs_ros.cli import main as abgs_main
+    from abgs_ros.model.params import read_parameter_file
+
     out = tmp_path / "by_hand"
+    earlier = ["--scenario", "brake_in_turn_dry", "--mode", "abs", "--out", str(out)]
+    assert abgs_main(["run", *earlier, "--set", "vehicle.mass_kg=2500"]) == 0
+    assert (out / "timeseries.csv").is_file()
+    recorder = node(spawn, ros_domain, "recorder", f"recorder.output_dir:={out}")
+    wait = time.monotonic() + 30
+    while not held(out / ".abgs-recorder.lock") and time.monotonic() < wait:
+        time.sleep(0.05)
+    before = sorted(p.name for p in out.iterdir())
+    assert abgs_main(["run", "--scenario", "straight_dry", "--out", str(out)]) == 1
+    assert sorted(p.name for p in out.iterdir()) == before
     others = [
-        node(spawn, ros_domain, "recorder", f"recorder.output_dir:={out}"),
+        recorder,
         node(spawn, ros_domain, "slip_controller"),
         node(spawn, ros_domain, "steering_controller"),
     ]
@@ -181,6 +218,12 @@ def test_nodes_started_by_hand_adopt_the_plants_parameters(spawn, ros_domain, tm
     assert metrics["scenario"] == "straight_wet" and metrics["mode"] == "abs"
     assert metrics["parameters_sha256"] == load_config(overrides=overrides).sha256()
     assert physics(metrics) == physics(reference("straight_wet", "abs", overrides))
+    assert not (out / "timeseries.csv").exists()
+    saved = read_parameter_file(out / "parameters.yaml")
+    assert saved["run.scenario"] == "straight_wet" and saved["vehicle.mass_kg"] == 1650.0
+    report = tmp_path / "report"
+    assert abgs_main(["report", str(out), "--out", str(report)]) == 0
+    assert "timeseries.csv" not in (report / "report.md").read_text()
 
 
 @pytest.mark.parametrize(

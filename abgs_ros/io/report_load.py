@@ -93,6 +93,11 @@ def read_run_bag(bag: Path, config, metrics: dict | None = None):
         raise io_error(exc, "read") from None
     if metrics is None:
         return read
+    ran, recorded = metrics.get("run_id"), read.custom_data.get("abgs_run_id")
+    if ran and recorded and ran != recorded:
+        # two runs' files in one directory: nothing of metrics.json describes this bag
+        read.problems.append(f"metrics.json is of run {ran}, the bag of run {recorded}")
+        return read
     steps = metrics.get("steps")
     if isinstance(steps, int) and not isinstance(steps, bool) and steps != read.steps:
         read.problems.append(f"metrics.json counts {steps} steps, {read.steps} were readable")

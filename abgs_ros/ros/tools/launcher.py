@@ -46,7 +46,7 @@ from ... import shutdown
 from ...errors import BadInput, Interrupted, RunFailed
 from ...exit_status import BAD_INPUT
 from ...model.params import Config, parameter_file
-from ...outputs import clear_run_outputs, write_text_atomic
+from ...outputs import DirectoryLock, clear_run_outputs, write_text_atomic
 from ..transport.contract import STEPPING
 from ..transport.env import node_environment
 
@@ -227,11 +227,13 @@ def _start(procs: dict, name: str, cmd: list[str], env: dict, logs: Path) -> Non
 def _prepare(
     config: Config, scenario: str, mode: str, out: Path, logs: Path, watch: dict | None = None
 ) -> Path:
-    """The output directory emptied of an earlier run's files, and the nodes' parameter
-    file (in ``logs``, and a copy in ``out``); returns the file the nodes are given.
+    """The output directory emptied of an earlier run's files (refused while a recorder
+    holds it), and the nodes' parameter file in ``logs``; returns that file.  The run's
+    parameters.yaml in ``out`` is the recorder's to write, once it has joined the run.
     ``watch``: the plant's and the recorder's parameters of a live run (:func:`watching`)."""
     out.mkdir(parents=True, exist_ok=True)
-    clear_run_outputs(out)
+    with DirectoryLock(out, "recorder"):  # a recorder started by hand may hold it
+        clear_run_outputs(out)
     params = parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
     params["/**"]["ros__parameters"]["recorder"] = {"output_dir": str(out.resolve())}
     for node, values in (watch or {}).items():
@@ -239,9 +241,7 @@ def _prepare(
     params_file = logs / "parameters.yaml"
     params_text = yaml.safe_dump(params, sort_keys=False)
     params_file.write_text(params_text)
-    # before the run, not after: metrics.json, written last by the recorder, must stay
-    # the last file of a complete run
-    write_text_atomic(out / "parameters.yaml", params_text)
+    # out/parameters.yaml is the recorder's to write, once it has joined the run
     return params_file
 
 
@@ -287,7 +287,11 @@ def run_graph(
     out = Path(out)
     namespace = new_namespace() if namespace is None else check_namespace(namespace)
     logs = Path(tempfile.mkdtemp(prefix="abgs-graph-"))
-    params_file = _prepare(config, scenario, mode, out, logs, watch)
+    try:
+        params_file = _prepare(config, scenario, mode, out, logs, watch)
+    except BaseException:
+        shutil.rmtree(logs, ignore_errors=True)  # nothing ran: no log to keep
+        raise
     env = node_environment(domain_id)
     if log is not None:
         log(
