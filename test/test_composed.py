@@ -148,6 +148,9 @@ def test_a_dead_bag_writer_fails_the_run_in_one_line(spawn, ros_domain, tmp_path
         (["--ros-args", "-p", "plant.fallback_timeout_s:=.nan"], "plant.fallback_timeout_s"),
         (["--ros-args", "-p", "plant.recorder_timeout_s:=-5.0"], "plant.recorder_timeout_s"),
         (["--ros-args", "-p", "recorder.batch_period_s:=0.0"], "recorder.batch_period_s"),
+        # misspelt keys of ours: ignored, they ran the defaults with status 0
+        (["--ros-args", "-p", "vehicle.mas_kg:=2500.0"], "vehicle.mas_kg: unknown parameter"),
+        (["--ros-args", "-p", "plant.fallbak_timeout_s:=1.0"], "plant.fallbak_timeout_s"),
     ],
 )
 def test_graph_refuses_a_set_it_cannot_drive(spawn, ros_domain, args, why):

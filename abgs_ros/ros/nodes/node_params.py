@@ -107,6 +107,34 @@ def declare_config(node, extra: dict[str, tuple[Any, str]] | None = None) -> Dec
         raise ConfigError(
             "run.mode", f"unknown mode {run['run.mode']!r}; allowed: {', '.join(MODES)}"
         )
+    check_no_unknown(node, flat)
     defaults = {**flat, **{k: d for k, (d, _) in RUN_PARAMETERS.items()}}
     own = {**values, **{k: run[k] for k in RUN_PARAMETERS}}
     return Declared(config, run, own, defaults)
+
+
+def node_keys() -> set[str]:
+    """Every node-local key of the package's nodes (a parameter file for the whole graph
+    gives each node the others' keys too)."""
+    from . import plant_node, recorder_node, steering_controller_node
+
+    keys = set(RUN_PARAMETERS)
+    for module in (plant_node, recorder_node, steering_controller_node):
+        keys.update(module.EXTRA_PARAMETERS)
+    return keys
+
+
+def check_no_unknown(node, flat: dict[str, Any]) -> None:
+    """ConfigError for a parameter given to ``node`` (``-p``, a parameter file) that no
+    node of the package declares but that is named like ours: a misspelt key
+    (``vehicle.mas_kg``) was ignored, and the run went on with the default, exit 0.
+    Keys of other packages (another first name) are left alone, as ROS 2 leaves any
+    parameter a node does not declare."""
+    from ..transport.rclpy_adapter import parameter_overrides
+
+    known = set(flat) | node_keys()
+    ours = {key.split(".")[0] for key in known} | {"slip_controller"}
+    for key in sorted(parameter_overrides(node)):
+        if node.has_parameter(key) or key in known or key.split(".")[0] not in ours:
+            continue
+        raise ConfigError(key, "unknown parameter; see config/*.yaml for the keys")

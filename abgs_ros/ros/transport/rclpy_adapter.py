@@ -10,6 +10,7 @@ things rclpy does not promise to keep:
   0, 0, context_handle)`` with ``clear_entities``, ``add_subscription`` and
   ``wait(timeout_ns)``;
 * ``Subscription.handle.take_message(msg_class, raw) -> (msg, info) | None``;
+* ``Node._parameter_overrides``: the parameters a node was given, declared or not;
 * ``Publisher.handle.publish_raw(bytes)``: what ``Publisher.publish`` calls for bytes,
   without its per-call handle guard and type checks (a microsecond a message; the
   lockstep owns its publishers' lifetime, so the guard has nothing to guard).
@@ -74,6 +75,12 @@ class WaitSet:
 def raw_publisher(publisher):
     """``publish(data: bytes)`` of an rclpy Publisher, straight to rcl."""
     return publisher.handle.publish_raw
+
+
+def parameter_overrides(node) -> list[str]:
+    """The names of the parameters ``node`` was given (``-p``, parameter files), declared
+    or not: rclpy keeps them in ``Node._parameter_overrides`` and offers no accessor."""
+    return list(getattr(node, "_parameter_overrides", {}))
 
 
 def take(handle, msg_class, raw: bool):
