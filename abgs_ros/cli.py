@@ -24,7 +24,7 @@ from .cliargs import (
     number,
     selected_layout,
 )
-from .errors import AbgsError, BadInput, Interrupted, RunFailed, io_error
+from .errors import AbgsError, BadInput, Interrupted, RunFailed, fallback_message, io_error
 from .exit_status import FAILED, INTERRUPTED
 from .model.schema import MODES  # light: math and dataclasses only
 from .outputs import DirectoryLock, check_writable_dir, clear_run_outputs, write_text_atomic
@@ -276,19 +276,6 @@ def cmd_run(args) -> int:
     if metrics.get("fallbacks"):
         raise RunFailed(fallback_message(metrics["fallbacks"]))
     return 0
-
-
-def fallback_message(fallbacks: list[dict]) -> str:
-    """One line: the run completed, but not with the controllers it was meant to have."""
-    parts = [
-        f"{f.get('controller')} replaced by {f.get('fallback')} at t = {f.get('time_s', 0):.3f} s"
-        for f in fallbacks
-    ]
-    return (
-        "the run completed on a fallback ("
-        + "; ".join(parts)
-        + "): metrics.json describes that run, not the controllers asked for"
-    )
 
 
 def cmd_compare(args) -> int:

@@ -36,6 +36,24 @@ class RunFailed(AbgsError):
     exit_status = FAILED
 
 
+#: how a run that completed with a controller replaced by its fallback is reported
+COMPLETED_ON_FALLBACK = "the run completed on a fallback"
+
+
+def fallback_message(fallbacks: list[dict]) -> str:
+    """One line: the run completed, but not with the controllers it was meant to have
+    (metrics.json says so in ``fallbacks``; ``abgs run`` and the recorder exit 1)."""
+    parts = [
+        f"{f.get('controller')} replaced by {f.get('fallback')} at t = {f.get('time_s', 0):.3f} s"
+        for f in fallbacks
+    ]
+    return (
+        f"{COMPLETED_ON_FALLBACK} ("
+        + "; ".join(parts)
+        + "): metrics.json describes that run, not the controllers asked for"
+    )
+
+
 class Interrupted(AbgsError):
     """A signal asked us to stop; the exit status is 128 + its number."""
 

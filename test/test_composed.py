@@ -62,7 +62,10 @@ def test_a_hung_controller_is_replaced_by_its_fallback(spawn, ros_domain, tmp_pa
         env=ros_domain,
     )
     status = proc.wait(timeout=50)
-    assert status == 0, proc.err()
+    # the run is recorded whole, and not the run asked for: status 1, as abgs run says
+    lines = [x for x in proc.err().strip().splitlines() if not x.startswith(("[INFO]", "[WARN]"))]
+    assert status == 1 and len(lines) == 1, proc.err()
+    assert "the run completed on a fallback (slip_controller replaced" in lines[0], lines
     assert time.monotonic() - started < 50
     metrics = json.loads((out / "metrics.json").read_text())
     fallbacks = metrics["fallbacks"]

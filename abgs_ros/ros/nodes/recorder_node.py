@@ -18,7 +18,7 @@ from pathlib import Path
 from rclpy.serialization import deserialize_message
 
 from ... import shutdown
-from ...errors import Interrupted, RunFailed, io_error
+from ...errors import Interrupted, RunFailed, fallback_message, io_error
 from ...io.bag import BagError, BagReader, BagWriter, qos_profiles_yaml
 from ...io.bag_sink import BagSink
 from ...outputs import DirectoryLock, clear_run_outputs, write_text_atomic
@@ -419,6 +419,10 @@ class Recorder:
         metrics["recorder_held_s"] = self.status.get("recorder_held_s")
         write_text_atomic(self.out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
         self.node.get_logger().info(f"wrote {self.out} ({sum(self.counts.values())} messages)")
+        if metrics["fallbacks"]:
+            # the run is recorded whole, but it is not the run asked for: as abgs run,
+            # status 1 (a graph started by hand ended 0 on a replaced controller)
+            raise RunFailed(fallback_message(metrics["fallbacks"]))
         return 0
 
 

@@ -43,7 +43,7 @@ from pathlib import Path
 import yaml
 
 from ... import shutdown
-from ...errors import BadInput, Interrupted, RunFailed
+from ...errors import COMPLETED_ON_FALLBACK, BadInput, Interrupted, RunFailed
 from ...exit_status import BAD_INPUT
 from ...model.params import Config, parameter_file
 from ...outputs import DirectoryLock, clear_run_outputs, write_text_atomic
@@ -190,7 +190,9 @@ def _failure(procs: dict, layout: tuple, logs: Path):
     by_name = {p.name: p for p in layout}
     plant_log = logs / f"{next(p.name for p in layout if 'plant' in p.nodes)}.log"
     codes = {n: p.poll() for n, p in procs.items()}
-    bad = {n: rc for n, rc in codes.items() if rc not in (None, 0)}
+    bad = {
+        n: rc for n, rc in codes.items() if rc is not None and not _ended_well(n, rc, layout, logs)
+    }
     if any(rc < 0 for n, rc in bad.items() if by_name[n].controllers_only) and _stepping(plant_log):
         bad = {n: rc for n, rc in bad.items() if not (by_name[n].controllers_only and rc < 0)}
     if not bad:
@@ -209,6 +211,19 @@ def _failure(procs: dict, layout: tuple, logs: Path):
     if bad[name] == BAD_INPUT:
         return BadInput(f"{name}: {line}")
     return GraphError(f"{name} exited with status {bad[name]} (logs in {logs}): {line}")
+
+
+def _ended_well(name: str, rc: int | None, layout, logs: Path) -> bool:
+    """Process ``name`` exited 0, or it hosts the recorder, which wrote the whole run's
+    metrics.json and exited 1 because a controller was replaced by its fallback (the
+    run is recorded; ``abgs run`` says so itself, from metrics.json)."""
+    if rc == 0:
+        return True
+    return (
+        rc == 1
+        and name == _host_of("recorder", layout)
+        and COMPLETED_ON_FALLBACK in _error_line(logs / f"{name}.log")
+    )
 
 
 def _start(procs: dict, name: str, cmd: list[str], env: dict, logs: Path) -> None:
@@ -382,7 +397,7 @@ def _wait_for_run(procs: dict, processes, logs: Path, deadline: float, timeout_s
         failure = _failure(procs, processes, logs)
         if failure is not None:
             raise failure
-        if all(procs[name].poll() == 0 for name in ends):
+        if all(_ended_well(n, procs[n].poll(), processes, logs) for n in ends):
             break
         if time.monotonic() > deadline:
             running = [n for n, p in procs.items() if p.poll() is None]
