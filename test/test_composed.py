@@ -154,6 +154,9 @@ def test_a_dead_bag_writer_fails_the_run_in_one_line(spawn, ros_domain, tmp_path
         # misspelt keys of ours: ignored, they ran the defaults with status 0
         (["--ros-args", "-p", "vehicle.mas_kg:=2500.0"], "vehicle.mas_kg: unknown parameter"),
         (["--ros-args", "-p", "plant.fallbak_timeout_s:=1.0"], "plant.fallbak_timeout_s"),
+        # read before rcl, which said two lines and exit 1
+        (["--ros-args", "--params-file", "/nonexistent/p.yaml"], "/nonexistent/p.yaml"),
+        (["--ros-args", "--params-file", str(REPO_ROOT / "README.md")], "README.md: malformed"),
     ],
 )
 def test_graph_refuses_a_set_it_cannot_drive(spawn, ros_domain, args, why):

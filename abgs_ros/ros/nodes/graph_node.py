@@ -35,7 +35,7 @@ from ..transport.handshake import DISCOVERY_SETTLE_S
 from ..transport.lockstep import wait_until
 from . import slip_controller_node, steering_controller_node
 from .controller_node import IDLE_WAIT_S, ControllerLoop
-from .node_main import run_nodes
+from .node_main import check_params_files, run_nodes
 from .plant_node import Plant
 from .recorder_node import Recorder
 
@@ -283,6 +283,7 @@ def parse(argv: list[str]) -> tuple[tuple[str, ...], list[str]]:
         default=list(NODES),
         help=f"comma-separated nodes to host (default: all: {','.join(NODES)})",
     )
+    check_params_files(["graph", *argv])  # rcl's parse error is two lines of C
     try:
         own = remove_ros_args(args=["graph", *argv])[1:]
     except Exception as exc:  # noqa: BLE001 - rclpy's RCLInvalidROSArgsError and kin

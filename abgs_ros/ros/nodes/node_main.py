@@ -38,6 +38,7 @@ def run_nodes(label: str, names, body: Callable, argv: list[str] | None = None) 
         from rclpy.signals import SignalHandlerOptions
 
         args = sys.argv if argv is None else [label, *argv]
+        check_params_files(args)
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         for name in names:
             nodes[name] = rclpy.create_node(
@@ -66,6 +67,24 @@ def run_nodes(label: str, names, body: Callable, argv: list[str] | None = None) 
             _close(list(nodes.values()))
         shutdown.restore()
     return status
+
+
+def check_params_files(args: list[str]) -> None:
+    """Read every ``--ros-args --params-file F`` as the nodes will: a file rcl cannot
+    parse is bad input (one line naming it and where, exit 2), not rcl's two lines
+    and exit 1."""
+    from pathlib import Path
+
+    from ...model.params import read_parameter_file
+
+    if "--ros-args" not in args:
+        return
+    ros = args[args.index("--ros-args") + 1 :]
+    for i, arg in enumerate(ros):
+        if arg == "--params-file" and i + 1 < len(ros):
+            read_parameter_file(Path(ros[i + 1]))
+        elif arg.startswith("--params-file="):
+            read_parameter_file(Path(arg.partition("=")[2]))
 
 
 def _close(nodes) -> None:
