@@ -161,8 +161,21 @@ def test_resume_after_sigint_gives_the_uninterrupted_table(tmp_path):
         ),
         ("scenarios: [straight_dryy]\n", "straight_dryy"),
         ("scenarios: [straight_dry]\nsamplez: 3\n", "samplez"),
+        (
+            "scenarios: [straight_dry]\nset: {vehicle.mass_kg: 1600}\n"
+            "grid: {vehicle.mass_kg: [1500]}\n",
+            "vehicle.mass_kg: both in set: and varied",
+        ),
     ],
-    ids=["unknown-key", "out-of-range", "empty-range", "draw-out-of-range", "scenario", "field"],
+    ids=[
+        "unknown-key",
+        "out-of-range",
+        "empty-range",
+        "draw-out-of-range",
+        "scenario",
+        "field",
+        "set-and-varied",
+    ],
 )
 def test_bad_spec_exits_2_with_one_line_naming_it(tmp_path, capsys, text, needle):
     spec = write_spec(tmp_path, text)

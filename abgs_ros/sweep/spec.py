@@ -266,6 +266,8 @@ def _check_keys(spec: SweepSpec) -> None:
             raise _fail(spec.path, key, "unknown parameter; see config/*.yaml for the keys")
         if key in spec.grid and key in spec.random:
             raise _fail(spec.path, key, "both in grid: and in random:; vary it in one")
+        if key in spec.fixed:  # the varied value won, silently
+            raise _fail(spec.path, key, "both in set: and varied; set it or vary it")
 
 
 def _checked(spec: SweepSpec, key: str, value: Any) -> Any:
