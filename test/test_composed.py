@@ -167,9 +167,22 @@ def test_graph_refuses_a_set_it_cannot_drive(spawn, ros_domain, args, why):
     assert len(lines) == 1 and why in lines[0], lines
 
 
+def _inputs(node: str) -> set[str]:
+    """The topics ``node`` must read: its stages' inputs (sim/schedule.py), for the
+    recorder every per-step topic."""
+    from abgs_ros.ros.transport import contract
+    from abgs_ros.sim.schedule import STAGES
+
+    if node == "recorder":
+        return {t.name.lstrip("/") for t in contract.STEP_TOPICS}
+    return {i.topic for stage in STAGES if stage.node == node for i in stage.inputs}
+
+
 def _subscriptions(env: dict, namespace: str, nodes: tuple[str, ...], timeout_s: float = 60.0):
     """{node: topics it subscribes to} as the ROS graph shows them from outside, once
-    every node shows its lockstep inputs (discovery takes up to a few seconds)."""
+    every node shows all its lockstep inputs: discovery brings a node's subscriptions
+    one by one, over up to a few seconds (waiting for the first one only, the test
+    once looked before the steering controller's estimate/velocity had come)."""
     import rclpy
 
     context = rclpy.Context()
@@ -185,7 +198,8 @@ def _subscriptions(env: dict, namespace: str, nodes: tuple[str, ...], timeout_s:
                 except Exception:  # not discovered yet
                     continue
                 seen[name] = {topic for topic, _ in found}
-            if all(f"{namespace}/imu" in seen.get(name, ()) for name in nodes):
+            wanted = {name: {f"{namespace}/{t}" for t in _inputs(name)} for name in nodes}
+            if all(wanted[name] <= seen.get(name, set()) for name in nodes):
                 return seen
             time.sleep(0.1)
         raise AssertionError(f"the controllers' subscriptions did not show: {seen}")

@@ -240,12 +240,24 @@ def _start(procs: dict, name: str, cmd: list[str], env: dict, logs: Path) -> Non
 
 
 def _prepare(
-    config: Config, scenario: str, mode: str, out: Path, logs: Path, watch: dict | None = None
-) -> Path:
+    config: Config, scenario: str, mode: str, out: Path, watch: dict | None = None
+) -> tuple[Path, Path]:
     """The output directory emptied of an earlier run's files (refused while a recorder
-    holds it), and the nodes' parameter file in ``logs``; returns that file.  The run's
-    parameters.yaml in ``out`` is the recorder's to write, once it has joined the run.
-    ``watch``: the plant's and the recorder's parameters of a live run (:func:`watching`)."""
+    holds it), and the nodes' parameter file in a new directory for the nodes' logs;
+    returns (that directory, the file).  The run's parameters.yaml in ``out`` is the
+    recorder's to write, once it has joined the run.  ``watch``: the plant's and the
+    recorder's parameters of a live run (:func:`watching`)."""
+    logs = Path(tempfile.mkdtemp(prefix="abgs-graph-"))
+    try:
+        return logs, _parameters(config, scenario, mode, out, logs, watch)
+    except BaseException:
+        shutil.rmtree(logs, ignore_errors=True)  # nothing ran: no log to keep
+        raise
+
+
+def _parameters(
+    config: Config, scenario: str, mode: str, out: Path, logs: Path, watch: dict | None
+) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     with DirectoryLock(out, "recorder"):  # a recorder started by hand may hold it
         clear_run_outputs(out)
@@ -301,12 +313,7 @@ def run_graph(
         out = Path("runs") / f"{scenario}-{mode}-graph-{time.strftime('%Y%m%d-%H%M%S')}"
     out = Path(out)
     namespace = new_namespace() if namespace is None else check_namespace(namespace)
-    logs = Path(tempfile.mkdtemp(prefix="abgs-graph-"))
-    try:
-        params_file = _prepare(config, scenario, mode, out, logs, watch)
-    except BaseException:
-        shutil.rmtree(logs, ignore_errors=True)  # nothing ran: no log to keep
-        raise
+    logs, params_file = _prepare(config, scenario, mode, out, watch)
     env = node_environment(domain_id)
     if log is not None:
         log(
