@@ -145,10 +145,13 @@ def run_one(
 
 
 def _run_one(config, scenario, mode, engine, out, progress, write_series, graph, live=None):
+    # here, once: the graph's nodes and compare's workers then load them from the cache
+    # (a graph's nodes need nothing of this process once every kernel is there)
+    from .jit_cache import cache_complete
     from .sim.metrics import compute_metrics
 
-    # here, once: the graph's nodes and compare's workers then load them from the cache
-    ensure_compiled(lambda text: print(text, file=sys.stderr, flush=True))
+    if engine != "graph" or not cache_complete():
+        ensure_compiled(lambda text: print(text, file=sys.stderr, flush=True))
     if engine == "graph":
         from .ros.tools.launcher import run_graph
 

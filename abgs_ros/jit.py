@@ -14,47 +14,13 @@ Set ``NUMBA_CACHE_DIR`` to choose the directory yourself.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import os
 from pathlib import Path
 
-#: the modules whose functions are compiled (and may call each other), and model/layout.py,
-#: which generates the index constants that numba freezes into them
-KERNEL_SOURCES = (
-    "jit.py",
-    "model/layout.py",
-    "model/tyre.py",
-    "model/kernel.py",
-    "model/actuator.py",
-    "control/pid.py",
-    "control/estimator.py",
-    "control/tuning.py",
-    "control/wheel_speed_filter.py",
-    "control/slip_kernel.py",
-    "model/sensors.py",
-    "control/speed_estimator.py",
-    "sim/oracle.py",
-    "sim/metrics.py",
-)
-
-
-def _cache_dir() -> Path:
-    root = Path(__file__).resolve().parent
-    digest = hashlib.sha256()
-    for name in KERNEL_SOURCES:
-        digest.update(name.encode() + b"\0" + (root / name).read_bytes())
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "abgs_ros" / f"numba-{digest.hexdigest()[:16]}"
-
-
-if "NUMBA_CACHE_DIR" not in os.environ:  # read by numba when it is first imported
-    try:
-        _dir = _cache_dir()
-        _dir.mkdir(parents=True, exist_ok=True)
-        os.environ["NUMBA_CACHE_DIR"] = str(_dir)
-    except OSError:  # no writable cache home: numba's own default (next to the sources)
-        pass
+# importing jit_cache chooses the cache directory (NUMBA_CACHE_DIR) before numba below;
+# KERNEL_SOURCES is there too, and named here (jit.KERNEL_SOURCES) as before
+from .jit_cache import KERNEL_SOURCES, cache_complete, mark_complete  # noqa: F401
 
 
 def _interpreted(*args, **kwargs):
@@ -113,7 +79,7 @@ def ensure_compiled(report=None) -> None:
     if not JIT or _compiled:
         return
     if report is not None and not cache_is_warm():
-        report("compiling the numba kernels (once after an install or an edit; about 7 s) ...")
+        report("compiling the numba kernels (once after an install or an edit; some seconds) ...")
     compile_all()
     _compiled = True
 
@@ -141,6 +107,7 @@ def compile_all() -> float:
     # both controllers, with the slip kernels
     make_controllers(config, "straight_dry", "integrated", 0.0)
     oracle_stop(config, scenario, time_step_s=0.1)
+    mark_complete()
     return time.perf_counter() - start
 
 

@@ -191,9 +191,11 @@ def test_series_ending_before_brake_onset_gives_metrics(tmp_path, capsys):
     assert "Traceback" not in capsys.readouterr().err
 
 
-def _graph_bag_kib(tmp_path: Path) -> int:
-    """The size of a whole straight_dry / abs graph run's directory (KiB)."""
-    out = tmp_path / "whole"
+@pytest.fixture(scope="module")
+def graph_bag_kib(tmp_path_factory) -> int:
+    """The size of a whole straight_dry / abs graph run's directory (KiB); every layout
+    writes the same bag, so one run serves both."""
+    out = tmp_path_factory.mktemp("whole") / "run"
     proc = subprocess.run(
         [str(ABGS), "run", "--scenario", "straight_dry", "--mode", "abs", "--engine", "graph"]
         + ["--out", str(out)],
@@ -206,12 +208,12 @@ def _graph_bag_kib(tmp_path: Path) -> int:
 
 
 @pytest.mark.parametrize("layout", ["composed", "split"])
-def test_full_disk_during_a_graph_run(mountable, ros_domain, tmp_path, layout):
+def test_full_disk_during_a_graph_run(mountable, ros_domain, tmp_path, layout, graph_bag_kib):
     """The bag's file system fills up early in the run, or just before its end (the
     last chunk, the summary, metadata.yaml): exit 1, one line naming the file and the
     cause, no metrics.json, no temporary file.  Composed, the bag is written by a helper
     process beside the plant; split, by the recorder's own process."""
-    whole_kib = _graph_bag_kib(tmp_path)
+    whole_kib = graph_bag_kib
     for size_kib in (256, (whole_kib - 24) // 4 * 4):
         mp = tmp_path / f"full{size_kib}"
         status, out, err, left = in_tmpfs(

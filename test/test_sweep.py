@@ -120,7 +120,7 @@ def test_rows_are_the_runs_made_directly(serial, short_spec):
 def test_resume_after_sigint_gives_the_uninterrupted_table(tmp_path):
     """A subprocess stopped by SIGINT once rows are on disk keeps them (exit 130, no
     results.parquet yet); the same command again finishes the rest."""
-    spec = write_spec(tmp_path, SHORT.format(samples=40, low=8, high=12))
+    spec = write_spec(tmp_path, SHORT.format(samples=25, low=8, high=12))  # 50 runs
     reference = tmp_path / "reference"
     assert main(["sweep", str(spec), "--out", str(reference), "--jobs", "2"]) == 0
     out = tmp_path / "interrupted"
@@ -137,10 +137,10 @@ def test_resume_after_sigint_gives_the_uninterrupted_table(tmp_path):
     assert "run again to resume" in err
     assert not (out / "results.parquet").exists()
     kept = sum(pq.read_table(p).num_rows for p in (out / "parts").glob("part-*.parquet"))
-    assert 0 < kept < 80
+    assert 0 < kept < 50
     again = subprocess.run([*command, "--jobs", "2"], env=env, capture_output=True, text=True)
     assert again.returncode == 0, again.stderr
-    assert f"{80 - kept} run now, {kept} before" in again.stdout
+    assert f"{50 - kept} run now, {kept} before" in again.stdout
     assert sha256(out / "results.parquet") == sha256(reference / "results.parquet")
     assert not (out / "parts").exists()
 
