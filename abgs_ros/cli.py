@@ -27,7 +27,7 @@ from .cliargs import (
 from .errors import AbgsError, BadInput, Interrupted, RunFailed, fallback_message, io_error
 from .exit_status import FAILED, INTERRUPTED
 from .model.schema import MODES  # light: math and dataclasses only
-from .outputs import DirectoryLock, check_writable_dir, clear_run_outputs, write_text_atomic
+from .outputs import DirectoryLock, check_writable_dir, claim_run_directory, write_text_atomic
 
 # numba, numpy and the configuration load lazily (in the commands): the stop signals'
 # handlers are then in place before the slow imports, not after them
@@ -175,21 +175,9 @@ def _run_one(config, scenario, mode, engine, out, progress, write_series, graph,
     metrics["fallbacks"] = result.fallbacks
     metrics["messages"] = {}
     if out is not None:
-        import yaml
-
-        from .model.params import parameter_file
-
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-            # a rerun that fails half-way must not leave the last run's metrics beside
-            # this run's series
-            clear_run_outputs(out)  # an earlier graph run's bag too
-        except OSError as exc:
-            raise io_error(exc, "create") from None
+        claim_run_directory(out, config, scenario, mode)  # an earlier graph run's bag too
         if write_series:
             result.series.write_csv(out / "timeseries.csv")
-        params = parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
-        write_text_atomic(out / "parameters.yaml", yaml.safe_dump(params, sort_keys=False))
         # last: a metrics.json says the directory is complete
         write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
     return metrics

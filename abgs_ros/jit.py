@@ -16,11 +16,10 @@ from __future__ import annotations
 
 import math
 import os
-from pathlib import Path
 
 # importing jit_cache chooses the cache directory (NUMBA_CACHE_DIR) before numba below;
 # KERNEL_SOURCES is there too, and named here (jit.KERNEL_SOURCES) as before
-from .jit_cache import KERNEL_SOURCES, cache_complete, mark_complete  # noqa: F401
+from .jit_cache import KERNEL_SOURCES, cache_complete, mark_complete
 
 
 def _interpreted(*args, **kwargs):
@@ -66,19 +65,13 @@ hypot = math.hypot if JIT else _c_hypot()
 __all__ = ["JIT", "KERNEL_SOURCES", "hypot", "njit"]
 
 
-def cache_is_warm() -> bool:
-    """Whether numba's cache for these sources probably holds the kernels already."""
-    directory = os.environ.get("NUMBA_CACHE_DIR")
-    return directory is not None and directory != "" and any(Path(directory).rglob("*.nbi"))
-
-
 def ensure_compiled(report=None) -> None:
     """Compile (or load) every kernel up front; ``report(text)`` is told before a cold
     compile, which takes seconds (after an install or an edit of a kernel source)."""
     global _compiled
     if not JIT or _compiled:
         return
-    if report is not None and not cache_is_warm():
+    if report is not None and not cache_complete():
         report("compiling the numba kernels (once after an install or an edit; some seconds) ...")
     compile_all()
     _compiled = True

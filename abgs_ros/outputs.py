@@ -36,6 +36,24 @@ def clear_run_outputs(directory: Path) -> None:
         bag.unlink(missing_ok=True)
 
 
+def claim_run_directory(directory: Path, config, scenario: str, mode: str) -> None:
+    """``directory`` for a new run: created, emptied of an earlier run's outputs (a rerun
+    that fails half-way must not leave the last run's metrics beside this run's files),
+    and holding this run's parameters.yaml.  The in-process engine and the recorder
+    both call it, so a run's directory holds the same file whichever wrote it."""
+    import yaml
+
+    from .model.params import parameter_file
+
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        clear_run_outputs(directory)
+    except OSError as exc:
+        raise io_error(exc, "create") from None
+    params = parameter_file(config, {"run.scenario": scenario, "run.mode": mode})
+    write_text_atomic(directory / "parameters.yaml", yaml.safe_dump(params, sort_keys=False))
+
+
 def temporary_name(path: Path) -> Path:
     """``.NAME.tmp-PID`` beside ``path``: hidden, and never taken for the output itself."""
     suffix = f".tmp-{os.getpid()}"

@@ -52,3 +52,20 @@ def test_wait_set_and_take_deliver_raw_bytes_in_order():
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_parameter_overrides_lists_what_no_node_declared():
+    """What node_params.check_no_unknown reads: a ``-p`` the node never declares."""
+    import rclpy
+
+    from abgs_ros.ros.transport import rclpy_adapter
+
+    context = rclpy.Context()
+    rclpy.init(args=["probe", "--ros-args", "-p", "vehicle.mas_kg:=1.0"], context=context)
+    try:
+        node = rclpy.create_node("overrides_probe", context=context)
+        assert "vehicle.mas_kg" in rclpy_adapter.parameter_overrides(node)
+        assert not node.has_parameter("vehicle.mas_kg")
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

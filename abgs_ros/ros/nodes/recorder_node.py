@@ -18,10 +18,10 @@ from pathlib import Path
 from rclpy.serialization import deserialize_message
 
 from ... import shutdown
-from ...errors import Interrupted, RunFailed, fallback_message, io_error
+from ...errors import Interrupted, RunFailed, fallback_message
 from ...io.bag import BagError, BagReader, BagWriter, qos_profiles_yaml
 from ...io.bag_sink import BagSink
-from ...outputs import DirectoryLock, clear_run_outputs, write_text_atomic
+from ...outputs import DirectoryLock, claim_run_directory, write_text_atomic
 from ..transport import contract as c
 from ..transport.handshake import (
     DISCOVERY_SETTLE_S,
@@ -91,7 +91,10 @@ class Recorder:
         )
         self.config = self.membership.config
         self.scenario, self.mode = self.membership.scenario, self.membership.mode
-        self._claim_directory()
+        # the directory is this run's now: an earlier run's metrics.json, timeseries.csv
+        # or parameters.yaml beside the new bag was taken for this run's (abgs report
+        # drew another run's series, exit 0); before the bag, long before metrics.json
+        claim_run_directory(self.out, self.config, self.scenario, self.mode)
         self.period_ns = round(self.config.sim.control_period_s * NS)
         self.inbox = Inbox(node, c.STEP_TOPICS, raw=True, status=STATUS_TOPICS)
         self.writer = self._writer(run, offload)
@@ -152,22 +155,6 @@ class Recorder:
         except BaseException:
             writer.close({"abgs_status": "failed"})
             raise
-
-    def _claim_directory(self) -> None:
-        """The directory is this run's now: clear an earlier run's files (a metrics.json,
-        timeseries.csv or parameters.yaml left beside the new bag was taken for this
-        run's: ``abgs report`` drew another run's series, exit 0) and write the run's
-        parameters.yaml, before the bag and long before metrics.json, the last file."""
-        import yaml
-
-        from ...model.params import parameter_file
-
-        try:
-            clear_run_outputs(self.out)
-        except OSError as exc:
-            raise io_error(exc, "clear") from None
-        params = parameter_file(self.config, {"run.scenario": self.scenario, "run.mode": self.mode})
-        write_text_atomic(self.out / "parameters.yaml", yaml.safe_dump(params, sort_keys=False))
 
     def _record_offer(self) -> None:
         """The run's configuration goes into the bag: a bag says what run it holds."""

@@ -205,8 +205,7 @@ def _failure(procs: dict, layout: tuple, logs: Path):
             f"{name} was killed by {signal.Signals(-bad[name]).name} (logs in {logs})"
         )
     line = _error_line(logs / f"{name}.log")
-    recorder = next(p.name for p in layout if "recorder" in p.nodes)
-    if RECORDER_LEFT in line and codes.get(recorder) is None:
+    if RECORDER_LEFT in line and codes.get(_host_of("recorder", layout)) is None:
         return None  # the recorder's own exit, on its way, says why it left
     if bad[name] == BAD_INPUT:
         return BadInput(f"{name}: {line}")

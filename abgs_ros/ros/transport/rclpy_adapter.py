@@ -80,7 +80,9 @@ def raw_publisher(publisher):
 def parameter_overrides(node) -> list[str]:
     """The names of the parameters ``node`` was given (``-p``, parameter files), declared
     or not: rclpy keeps them in ``Node._parameter_overrides`` and offers no accessor."""
-    return list(getattr(node, "_parameter_overrides", {}))
+    # no getattr default: a renamed attribute must fail (test_rclpy_adapter.py), not
+    # turn the check for misspelt keys off without a word
+    return list(node._parameter_overrides)
 
 
 def take(handle, msg_class, raw: bool):
