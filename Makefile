@@ -10,8 +10,10 @@
 #                   wherever requirements.txt still allows them
 #   make lock-check the installed versions equal requirements.lock (test/test_lock.py)
 #   make demo       compare runs into runs/demo
-#   make test       pytest test/ (in a private network namespace when possible);
-#                   TESTS=test/test_x.py PYTEST_ARGS=-x to narrow it
+#   make test       pytest test/ (in a private network namespace when possible),
+#                   on TEST_JOBS workers (pytest-xdist, a test file per worker;
+#                   TEST_JOBS=0: one process); TESTS=test/test_x.py PYTEST_ARGS=-x
+#                   to narrow it
 #   make bench      performance figures
 #   make clean      remove .venv, build outputs and runs/demo
 #
@@ -29,6 +31,11 @@ VPY    := $(VENV)/bin/python
 PIP    := $(VPY) -m pip --disable-pip-version-check --no-input
 SCRIPTS := abgs plant slip_controller steering_controller recorder replay
 PYTEST_ARGS ?=
+# Two workers on two cores: half of the suite's wall time is tests waiting (DDS
+# leases, timeouts, a stopped recorder), which the other worker fills. Files, not
+# tests, are dealt out (--dist loadfile): a module's fixtures (the runs they share)
+# are made once.
+TEST_JOBS ?= 2
 TESTS ?= test
 # set NETNS=0 to run the tests in the host's network namespace
 NETNS ?= 1
@@ -216,7 +223,7 @@ format: $(STAMP)
 test: $(STAMP) lint
 	@set -o pipefail; \
 	LO_UP='if command -v ip >/dev/null 2>&1; then ip link set lo up; else $(abspath $(VPY)) -m abgs_ros.ros.transport.env lo-up; fi'; \
-	RUN='$(abspath $(VPY)) -m pytest -q $(PYTEST_ARGS) $(TESTS)'; \
+	RUN='$(abspath $(VPY)) -m pytest -q -n $(TEST_JOBS) --dist loadfile $(PYTEST_ARGS) $(TESTS)'; \
 	if [ "$(NETNS)" != 0 ] && command -v unshare >/dev/null 2>&1 && unshare --net true 2>/dev/null; then \
 	  echo "make test: private network namespace (unshare --net), loopback only"; \
 	  unshare --net sh -c "$$LO_UP && exec $$RUN"; status=$$?; \

@@ -15,7 +15,8 @@ import sys
 import time
 from pathlib import Path
 
-from .cli import _fmt, _overrides, ensure_compiled, load_config
+from . import cli
+from .cli import _fmt, _overrides, load_config
 from .cliargs import selected_layout
 from .errors import AbgsError, BadInput
 from .model.schema import MODES
@@ -125,7 +126,9 @@ def cmd_compare(args) -> int:
         )
         for i, (s, m, model) in enumerate(grid)
     ]
-    ensure_compiled(lambda text: print(text, file=sys.stderr, flush=True))  # before the workers
+    # through the module, at call time: what cli.ensure_compiled is now (a test's
+    # tripwire replaces it), not what it was when this module was first imported
+    cli.ensure_compiled(lambda text: print(text, file=sys.stderr, flush=True))  # before the workers
     workers = 1 if args.engine == "graph" else max(1, min(args.jobs, len(tasks)))
     rows = _run_all(tasks, base, workers)
     table = markdown_table(rows)

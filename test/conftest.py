@@ -33,19 +33,39 @@ from pathlib import Path
 
 import pytest
 
+from abgs_ros.shutdown import die_with_parent
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SHM_DIR = Path("/dev/shm")
 
 # ---------------------------------------------------------------- domain ids
-# 1..100 for these fixtures (0 is everyone's default; test_graph.py takes 100+).
-_DOMAIN_FIRST, _DOMAIN_COUNT = 1, 100
+# Every test's domain comes from here: 1..228 (Fast DDS's port arithmetic allows 232),
+# one block per pytest-xdist worker, so that tests running at once never share one.
+_DOMAIN_FIRST, _DOMAIN_COUNT = 1, 228
 _domain_counter = itertools.count()
 
 
+def _worker() -> tuple[int, int]:
+    """(this process's xdist worker index, the worker count); (0, 1) without xdist."""
+    name = os.environ.get("PYTEST_XDIST_WORKER", "")
+    count = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1") or 1)
+    return (int(name[2:]) if name.startswith("gw") else 0), max(count, 1)
+
+
 def next_domain_id() -> int:
-    """A domain id unlikely to be in use: the pid spreads parallel pytest runs."""
+    """A domain id no other test of this session uses now: a block per worker, and
+    the pid spreads parallel pytest runs within it."""
+    index, count = _worker()
+    block = _DOMAIN_COUNT // count
     n = next(_domain_counter)
-    return _DOMAIN_FIRST + (os.getpid() * 7 + n) % _DOMAIN_COUNT
+    return _DOMAIN_FIRST + index * block + (os.getpid() * 7 + n) % block
+
+
+def pytest_configure(config):
+    """Tests that start nodes without the ros_domain fixture (run_graph's own default,
+    abgs in-process runs) use a domain of this worker too, never the user's."""
+    os.environ["ROS_DOMAIN_ID"] = str(next_domain_id())
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 
 def node_env(domain_id: int, base=None) -> dict:
@@ -75,6 +95,10 @@ def ros_domain(monkeypatch):
 
 
 # ----------------------------------------------------------------- processes
+def _die_with_test() -> None:
+    die_with_parent(signal.SIGKILL)
+
+
 def descendants(pid: int) -> set[int]:
     """Every live process below ``pid`` (children started in sessions of their own too)."""
     parents = {}
@@ -176,7 +200,15 @@ class Spawner:
                 f = tempfile.TemporaryFile()  # noqa: SIM115 - closed by Spawner.close
                 self._files.append(f)
                 kwargs[name] = captured[name] = f
-        proc = subprocess.Popen([str(c) for c in cmd], env=env, start_new_session=True, **kwargs)
+        # SIGKILLed with the test's process: a worker that pytest-timeout ends, or a
+        # killed pytest, leaves no node behind (the launchers take theirs along)
+        proc = subprocess.Popen(
+            [str(c) for c in cmd],
+            env=env,
+            start_new_session=True,
+            preexec_fn=_die_with_test,
+            **kwargs,
+        )
         self.procs.append(proc)
         plain_wait = proc.wait
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import time
 
+import pytest
 from conftest import python_cmd
 from test_graph import physics
 from test_isolation import (
@@ -200,3 +201,30 @@ def test_a_plant_gone_before_step_0_ends_the_recorders_wait():
     started = time.monotonic()
     recorder.wind_down(pause)
     assert 0.2 <= time.monotonic() - started < 1.5
+
+
+@pytest.mark.parametrize("recorded, key", [(5, "recorder.idle_timeout_s"), (0, "startup")])
+def test_a_silent_graph_ends_the_recorders_wait(recorded, key):
+    """The plant still on the graph but nothing arriving: seen after a SIGSTOP, when DDS
+    delivered neither the plant's last status nor its leaving and the recorder waited
+    for ever.  After ``idle_timeout_s`` without a message (before step 0: the start-up
+    timeout, as the plant may wait that long for its peers) the run fails naming it."""
+    from types import SimpleNamespace
+
+    from abgs_ros.errors import RunFailed
+    from abgs_ros.ros.nodes.recorder_node import Recorder
+    from abgs_ros.ros.transport import contract as c
+
+    clock = SimpleNamespace(get_publisher_count=lambda: 1)  # the plant seems to be there
+    recorder = object.__new__(Recorder)
+    recorder.status = {"state": "running", "steps": 0}
+    recorder.counts = {t.name: recorded for t in c.STEP_TOPICS}
+    recorder.inbox = SimpleNamespace(subscriptions={c.CLOCK_TOPIC.name: clock})
+    recorder.drain_timeout_s, recorder.out = 0.05, "bag"
+    recorder.idle_timeout_s, recorder.startup_timeout_s = 0.2, 0.6
+    recorder.drain = lambda: 0
+    started = time.monotonic()
+    with pytest.raises(RunFailed, match=key):
+        recorder.wind_down(lambda: time.sleep(0.01))
+    waited = time.monotonic() - started
+    assert (0.2 if recorded else 0.6) <= waited < (0.2 if recorded else 0.6) + 1.0

@@ -15,6 +15,7 @@ import time
 import numpy as np
 import pytest
 import yaml
+from conftest import next_domain_id
 
 from abgs_ros.io.bag import BagReader
 from abgs_ros.io.bag_series import series_from_bag
@@ -40,11 +41,6 @@ NOT_PHYSICS = {
     "layout",
 }
 STEP_NAMES = ["/" + t.name.lstrip("/") for t in STEP_TOPICS]
-_DOMAINS = iter(range(100 + os.getpid() % 40 * 2, 200))  # conftest: 1..100, replay: 200..229
-
-
-def domain() -> int:
-    return next(_DOMAINS)
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +70,9 @@ def layout_runs(config, tmp_path_factory):
         out = tmp_path_factory.mktemp(f"graph_{layout}") / "straight_dry"
         runs[layout] = (
             out,
-            run_graph(config, "straight_dry", "integrated", out, domain_id=domain(), layout=layout),
+            run_graph(
+                config, "straight_dry", "integrated", out, domain_id=next_domain_id(), layout=layout
+            ),
         )
     return runs
 
@@ -99,7 +97,7 @@ def test_realistic_sensing_graph_equals_inprocess_bit_for_bit(tmp_path, layout):
     drawn in one order whatever carries the messages, so both engines agree exactly."""
     config = load_config(overrides={"sensing.model": "realistic", "sensing.seed": 2})
     out = tmp_path / "bag"
-    graph = run_graph(config, "straight_wet", "abs", out, domain_id=domain(), layout=layout)
+    graph = run_graph(config, "straight_wet", "abs", out, domain_id=next_domain_id(), layout=layout)
     result, reference = inprocess(config, "straight_wet", "abs")
     assert graph["sensing"] == "realistic" and graph["speed_estimate_rms_error_mps"] > 0.0
     assert physics(graph) == physics(reference)
@@ -163,7 +161,7 @@ def test_every_layout_records_the_same_messages(layout_runs):
 def test_two_runs_give_identical_payloads(config, straight_dry_run, tmp_path):
     out, _ = straight_dry_run
     again = tmp_path / "again"
-    run_graph(config, "straight_dry", "integrated", again, domain_id=domain())
+    run_graph(config, "straight_dry", "integrated", again, domain_id=next_domain_id())
 
     def payloads(path):
         per_topic = {}
@@ -189,7 +187,7 @@ def test_any_start_order(config, tmp_path, layout, late):
         "split_mu",
         "integrated",
         tmp_path / "late",
-        domain_id=domain(),
+        domain_id=next_domain_id(),
         start_delays_s=dict.fromkeys(late, 2.0),
         layout=layout,
     )
@@ -202,7 +200,7 @@ def test_killed_slip_controller_falls_back(config, tmp_path):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
-    dom = domain()
+    dom = next_domain_id()
     killed = threading.Event()
 
     def kill_when_braking(procs):

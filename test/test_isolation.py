@@ -6,6 +6,7 @@ defaults, would differ from it.
 """
 
 import json
+import signal
 import time
 
 import pytest
@@ -254,6 +255,10 @@ def test_a_node_given_other_values_refuses_naming_the_keys(
     status, _, err = finish(procs["plant"], 60)
     assert status == 1 and f"{who} refused the run" in err and key in err
     for name, proc in procs.items():
+        if name != who and "joined run" not in proc.err():
+            # the plant came and went before this node saw its offer (a slow start on
+            # a loaded machine): it waits for a plant, as a node started by hand should
+            proc.send_signal(signal.SIGINT)
         finish(proc, 30)
         assert proc.returncode != 0, name
         assert "Traceback" not in proc.err(), name

@@ -8,14 +8,13 @@ import threading
 import time
 
 import pytest
+from conftest import next_domain_id
 
 from abgs_ros.io.bag import BagReader
 from abgs_ros.model.params import load_config
 from abgs_ros.ros.tools.launcher import run_graph
 
-DOMAIN = (
-    200 + os.getpid() % 15
-)  # 200..214, the listener +15: 215..229 (conftest: 1..100, graph: 100..199)
+DOMAIN, LISTENER_DOMAIN = next_domain_id(), next_domain_id()
 
 
 @pytest.fixture(scope="module")
@@ -91,7 +90,7 @@ class Listener:
 
 
 def run_replay(args, timeout=120):
-    proc = replay_process(args, DOMAIN + 15)
+    proc = replay_process(args, LISTENER_DOMAIN)
     try:
         _, err = proc.communicate(timeout=timeout)
     finally:
@@ -103,7 +102,7 @@ def run_replay(args, timeout=120):
 def test_rate_zero_delivers_everything_in_order(bag):
     reader = BagReader(bag)
     expected = [(m.topic, m.data) for m in reader.messages()]
-    listener = Listener(reader.topics(), DOMAIN + 15)
+    listener = Listener(reader.topics(), LISTENER_DOMAIN)
     try:
         time.sleep(0.5)
         code, err = run_replay([str(bag), "--rate", "0", "--wait-for-subscribers", "1"])

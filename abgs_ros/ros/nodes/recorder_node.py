@@ -45,6 +45,10 @@ EXTRA_PARAMETERS = {
         60.0,
         "wall time to wait for every publisher before giving up [s]",
     ),
+    "recorder.idle_timeout_s": (
+        30.0,
+        "after step 0, wall time with nothing from the graph before the run is void [s]",
+    ),
     "recorder.batch_period_s": (
         0.02,
         "the recorder takes what arrived this often, not per message [s]",
@@ -83,6 +87,7 @@ class Recorder:
         self._lock = DirectoryLock(self.out, "recorder").__enter__()
         self.drain_timeout_s = float(run["recorder.drain_timeout_s"])
         self.startup_timeout_s = float(run["recorder.startup_timeout_s"])
+        self.idle_timeout_s = float(run["recorder.idle_timeout_s"])
         self.batch_period_s = float(run["recorder.batch_period_s"])
         check_alone(node, (), settle_s)
         # the plant's configuration, never this node's defaults: metrics describe the run
@@ -296,17 +301,39 @@ class Recorder:
         controller's topics never complete; a plant's last status can be lost with it).
         ``plant_ended``: the plant of this process has already finished."""
         finished_at = time.monotonic() if plant_ended else None
+        heard_at = time.monotonic()
         while not self.complete():
-            self.drain()
+            if self.drain():
+                heard_at = time.monotonic()
             if finished_at is None and (
                 self.status.get("state") == "finished" or self._plant_left()
             ):
                 finished_at = time.monotonic()
             if finished_at is not None and time.monotonic() - finished_at > self.drain_timeout_s:
                 break  # record what came and say what is missing
+            if finished_at is None:
+                self._check_heard(time.monotonic() - heard_at)
             if not self.complete():
                 pause()
         self.drain()
+
+    def _check_heard(self, silent_s: float) -> None:
+        """RunFailed after too long without a message while the plant seems to be on
+        the graph.  A plant steps without pause, and holds only while this recorder is
+        behind (it then has messages to take), so a silence means the plant stopped, or
+        DDS stopped delivering to this process: seen after a SIGSTOP, when neither the
+        plant's last status nor its leaving arrived, and the recorder waited for ever.
+        Before step 0 the plant may wait for its peers up to its start-up timeout."""
+        started = self.counts[c.CLOCK_TOPIC.name] > 0
+        limit_s = self.idle_timeout_s if started else self.startup_timeout_s
+        if silent_s > limit_s:
+            key = "recorder.idle_timeout_s" if started else "recorder.startup_timeout_s"
+            raise RunFailed(
+                f"nothing arrived from the graph for {limit_s:g} s ({key}) after "
+                f"{self.counts[c.CLOCK_TOPIC.name]} steps: the plant stopped, or DDS "
+                f"stopped delivering to this process; the bag in {self.out} is incomplete "
+                "and no metrics.json was written"
+            )
 
     def _plant_left(self) -> bool:
         """The plant's publishers are gone from the graph: its end, said or not (its last

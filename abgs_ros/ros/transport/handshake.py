@@ -288,6 +288,9 @@ def join_run(
         board.refuse(offer["run_id"], str(exc))
         raise
     _adopt_parameters(node, theirs)
+    # a node started by hand says which run it is in (and a test can tell a node that
+    # joined from one still waiting for a plant)
+    node.get_logger().info(f"joined run {offer['run_id']} of {offer['plant']}")
     return Membership(
         offer["run_id"], offer, config, board, theirs["run.scenario"], theirs["run.mode"], inbox
     )
