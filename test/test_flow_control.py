@@ -22,21 +22,34 @@ from test_isolation import (
     reference,
 )
 
+from abgs_ros.ros.nodes.plant_node import RECORDER_CHECK_STEPS
 from abgs_ros.ros.tools.launcher import MODULES
 from abgs_ros.ros.transport.contract import RECORDER_SLACK_STEPS
 
 
-def wait_for_bag(out, timeout_s: float = 60.0) -> None:
-    """Until the recorder opened its bag: it has joined the run."""
+def wait_for_steps(out, timeout_s: float = 60.0) -> None:
+    """Until the bag holds recorded steps: the run is stepping.  The bag file stays
+    empty until its writer ends a first chunk (a few hundred steps); a bag that exists
+    says only that the recorder joined, and on a loaded machine the controllers may
+    join seconds later (a recorder stopped then holds nothing: the run has not begun)."""
     deadline = time.monotonic() + timeout_s
-    while not list(out.glob("*.mcap")) and time.monotonic() < deadline:
-        time.sleep(0.1)
+    while time.monotonic() < deadline:
+        if any(bag.stat().st_size > 0 for bag in out.glob("*.mcap")):
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"no step recorded in {out} after {timeout_s:g} s")
+
+
+#: how long the recorder is stopped: well past the 2000 steps of history at any speed
+#: here, and below the DDS lease of 6 s less its 1 s announcement period (a recorder
+#: silent for longer has left the graph, and the plant rightly fails the run)
+STOP_S = 4.0
 
 
 def test_a_recorder_that_falls_behind_holds_the_plant(spawn, ros_domain, tmp_path):
-    """Stopped for 3 s (3000 steps, more than the 2000 of history): the plant holds its
-    steps once the recorder is RECORDER_SLACK_STEPS behind, and resumes when it catches
-    up, so nothing is lost and the run is exact.
+    """Stopped for STOP_S (more steps than the 2000 of history, at full speed): the
+    plant holds its steps once the recorder is RECORDER_SLACK_STEPS behind, and resumes
+    when it catches up, so nothing is lost and the run is exact.
 
     Now and then (1 run in 9 here, with a busy loop on the other core) Fast DDS's
     shared-memory delivery to a process that was stopped does not resume: the recorder
@@ -52,11 +65,11 @@ def test_a_recorder_that_falls_behind_holds_the_plant(spawn, ros_domain, tmp_pat
     run = abgs_run(
         spawn, ros_domain, "split_mu", "integrated", out, "--layout", "split", *COASTING_ARGS
     )
-    wait_for_bag(out)
-    time.sleep(1.0)
+    wait_for_steps(out)
+    time.sleep(0.5)
     recorder = pid_of(MODULES["recorder"], run.pid)
     os.kill(recorder, signal.SIGSTOP)
-    time.sleep(3.0)
+    time.sleep(STOP_S)
     os.kill(recorder, signal.SIGCONT)
     status, _, err = finish(run)
     if status != 0 and "recorded nothing for 30 s" in err:
@@ -67,24 +80,25 @@ def test_a_recorder_that_falls_behind_holds_the_plant(spawn, ros_domain, tmp_pat
     assert physics(metrics) == physics(reference("split_mu", "integrated", COASTING))
     assert not metrics["missing_messages"] and not metrics["fallbacks"]
     assert set(per_step_counts(metrics).values()) == {metrics["steps"]}
-    # the plant waited for the stopped recorder: 3 s, less the time its steps took to get
-    # RECORDER_SLACK_STEPS ahead (at its pace outside the holds; on a machine so busy
-    # that it could not get that far ahead in 3 s, it had no reason to hold)
-    held = metrics["recorder_held_s"]
-    steps_per_s = metrics["steps"] / (metrics["wall_time_s"] - held)
-    if 3.0 - RECORDER_SLACK_STEPS / steps_per_s > 1.5:
-        assert held > 1.0, (held, steps_per_s)
+    # flow control: the plant saw the stopped recorder fall behind, never by more than
+    # the slack and one check interval (so no reader's history of 2000 overflowed), and
+    # held its steps exactly when it was past the slack.  It may not have got that far:
+    # publishing to a stopped process's full shared-memory port slows the plant down.
+    lag, held = metrics["recorder_max_lag_steps"], metrics["recorder_held_s"]
+    assert RECORDER_CHECK_STEPS < lag <= RECORDER_SLACK_STEPS + RECORDER_CHECK_STEPS, lag
+    assert (held > 0) == (lag > RECORDER_SLACK_STEPS), (lag, held)
 
 
-def split_by_hand(spawn, env, tmp_path, namespace="/by_hand", **parameters):
+def split_by_hand(spawn, env, tmp_path, namespace="/by_hand", wait=True, **parameters):
     """The split layout started by hand (``ros2 run`` of the recorder, and of ``graph``
-    for the lockstep half) on split_mu / integrated: (recorder, lockstep, bag dir)."""
+    for the lockstep half) on split_mu / integrated, 20 s of coasting: (recorder,
+    lockstep, bag dir), with ``wait`` once it steps."""
     import yaml
     from test_composed import params_file
 
     tmp_path.mkdir(parents=True, exist_ok=True)
     out = tmp_path / "bag"
-    params = params_file(tmp_path, out, "split_mu", "integrated", **parameters)
+    params = params_file(tmp_path, out, "split_mu", "integrated", **COASTING, **parameters)
     document = yaml.safe_load(params.read_text())
     document["/**"]["ros__parameters"]["recorder"]["drain_timeout_s"] = 2.0
     params.write_text(yaml.safe_dump(document, sort_keys=False))
@@ -101,8 +115,8 @@ def split_by_hand(spawn, env, tmp_path, namespace="/by_hand", **parameters):
         ),
         env=env,
     )
-    wait_for_bag(out)
-    time.sleep(0.5)
+    if wait:
+        wait_for_steps(out)
     return recorder, lockstep, out
 
 
@@ -136,11 +150,14 @@ def test_a_recorder_that_stops_recording_fails_the_run(spawn, ros_domain, tmp_pa
         lockstep.wait(timeout=60)
     finally:
         os.kill(recorder.pid, signal.SIGCONT)
-    # the recorder's 1000 steps of slack, then 1 s without progress
+    # the recorder's 1000 steps of slack, then 1 s without progress; or, when the plant
+    # is slowed down by publishing to the stopped process (to a sixth of its pace here), the
+    # recorder's DDS lease (6 s) runs out first and it has left the graph
     assert time.monotonic() - started < 20
     err = lockstep.err()
     assert lockstep.returncode == 1, err
-    assert "the recorder is" in err and "plant.recorder_timeout_s" in err, err
+    behind = "the recorder is" in err and "plant.recorder_timeout_s" in err
+    assert behind or "the recorder left the graph" in err, err
     assert "Traceback" not in err, err
     # the plant's "interrupted" reaches it ("failed"), or leaves with the plant
     assert_recorder_failed(recorder, out, "failed", "incomplete")
@@ -159,9 +176,18 @@ def test_a_killed_plant_or_recorder_fails_the_other(spawn, ros_domain, tmp_path)
     import signal
 
     recorder_a, lockstep_a, out_a = split_by_hand(
-        spawn, ros_domain, tmp_path / "a", "/by_hand_a", **{"plant.recorder_timeout_s": 120.0}
+        spawn,
+        ros_domain,
+        tmp_path / "a",
+        "/by_hand_a",
+        False,
+        **{"plant.recorder_timeout_s": 120.0},
     )
-    recorder_b, lockstep_b, out_b = split_by_hand(spawn, ros_domain, tmp_path / "b", "/by_hand_b")
+    recorder_b, lockstep_b, out_b = split_by_hand(
+        spawn, ros_domain, tmp_path / "b", "/by_hand_b", False
+    )
+    wait_for_steps(out_a)  # both mid-run
+    wait_for_steps(out_b)
     os.kill(recorder_a.pid, signal.SIGKILL)
     os.kill(lockstep_b.pid, signal.SIGKILL)
     lockstep_a.wait(timeout=90)

@@ -36,6 +36,7 @@ NOT_PHYSICS = {
     "logs",
     "median_step_us",
     "recorder_held_s",
+    "recorder_max_lag_steps",
     "run_id",
     "namespace",
     "layout",

@@ -27,7 +27,13 @@ from abgs_ros.sim.timeseries import COLUMNS, TimeSeries
 SCENARIO = "straight_dry"
 STEP_TOPICS = [topic for topic, _ in runbag.STEP_TOPICS]
 #: metrics that measure the machine, not the run
-TIMING = ("wall_time_s", "real_time_factor", "median_step_us", "recorder_held_s")
+TIMING = (
+    "wall_time_s",
+    "real_time_factor",
+    "median_step_us",
+    "recorder_held_s",
+    "recorder_max_lag_steps",
+)
 
 
 def free_port() -> int:

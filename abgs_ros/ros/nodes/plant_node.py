@@ -114,6 +114,7 @@ class Plant:
             else None
         )
         self.recorder_held_s = 0.0  # wall time held for the recorder (flow control)
+        self.recorder_max_lag_steps = 0  # the most steps the recorder was seen behind
         self.period_ns = round(self.config.sim.control_period_s * NS)
         qos = c.lockstep_qos()
         self.pubs = {
@@ -363,7 +364,9 @@ class Plant:
         if recorded is None:
             return
         self._check_recorder_here()
-        if step - recorded.latest() <= c.RECORDER_SLACK_STEPS:
+        lag = step - recorded.latest()
+        self.recorder_max_lag_steps = max(self.recorder_max_lag_steps, lag)
+        if lag <= c.RECORDER_SLACK_STEPS:
             return
         started = progressed = self._clock()
         behind = seen = step - recorded.value
@@ -414,6 +417,7 @@ class Plant:
                     "fallbacks": self.events,
                     "median_step_us": 1e6 * statistics.median(step_wall_s) if step_wall_s else None,
                     "recorder_held_s": self.recorder_held_s,
+                    "recorder_max_lag_steps": self.recorder_max_lag_steps,
                 }
             )
         )

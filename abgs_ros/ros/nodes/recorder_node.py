@@ -431,6 +431,7 @@ class Recorder:
         metrics["events"] = self.events
         metrics["median_step_us"] = self.status.get("median_step_us")
         metrics["recorder_held_s"] = self.status.get("recorder_held_s")
+        metrics["recorder_max_lag_steps"] = self.status.get("recorder_max_lag_steps")
         write_text_atomic(self.out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
         self.node.get_logger().info(f"wrote {self.out} ({sum(self.counts.values())} messages)")
         if metrics["fallbacks"]:

@@ -28,7 +28,13 @@ from pathlib import Path
 from ...io.bag_sink import lowest_priority
 
 #: metrics that measure the machine, not the run
-TIMING_KEYS = ("wall_time_s", "real_time_factor", "median_step_us", "recorder_held_s")
+TIMING_KEYS = (
+    "wall_time_s",
+    "real_time_factor",
+    "median_step_us",
+    "recorder_held_s",
+    "recorder_max_lag_steps",
+)
 #: wall time one run may take here [s]
 RUN_TIMEOUT_S = 600.0
 
