@@ -54,7 +54,8 @@ def test_a_recorder_that_falls_behind_holds_the_plant(spawn, ros_domain, tmp_pat
     Now and then (1 run in 9 here, with a busy loop on the other core) Fast DDS's
     shared-memory delivery to a process that was stopped does not resume: the recorder
     then gets nothing more, and the plant fails the run after plant.recorder_timeout_s
-    (30 s), in one line that says so.  That outcome is honest and allowed; any other
+    (30 s), or the recorder after recorder.idle_timeout_s (30 s), in one line that
+    says so.  That outcome is honest and allowed; any other
     is not."""
     import os
     import signal
@@ -72,7 +73,9 @@ def test_a_recorder_that_falls_behind_holds_the_plant(spawn, ros_domain, tmp_pat
     time.sleep(STOP_S)
     os.kill(recorder, signal.SIGCONT)
     status, _, err = finish(run)
-    if status != 0 and "recorded nothing for 30 s" in err:
+    # the plant says it first, or the recorder (recorder.idle_timeout_s, also 30 s)
+    stalled = "recorded nothing for 30 s" in err or "nothing arrived from the graph" in err
+    if status != 0 and stalled:
         assert exact_or_honest(status, err, out, "split_mu", "integrated", COASTING)
         return
     assert status == 0, err
