@@ -112,6 +112,27 @@ def test_graph_run_stops_cleanly(spawn, ros_domain, tmp_path, layout, name, sign
     assert seen == sum(counts.values())
 
 
+def test_a_graph_run_stopped_before_step_0_leaves_no_empty_bag(spawn, ros_domain, tmp_path):
+    """SIGTERM as soon as the recorder has opened its bag, mostly before step 0.  It
+    used to say "holds the bag up to the interruption" over a bag of no message and no
+    abgs_status, which abgs report then called damaged.  Now: no bag and a line that
+    says so, or a bag of recorded steps."""
+    out = tmp_path / "run"
+    proc = spawn(
+        python_cmd(*ABGS, *LONG_GRAPH_RUN, "--layout", "composed", "--out", out),
+        env=ros_domain,
+    )
+    wait_for(lambda: any(out.glob("*.mcap")), 90, "the bag")
+    lines = stop_and_check(proc, [signal.SIGTERM], 143)
+    assert len(lines) == 1 and lines[0].startswith("abgs: interrupted by SIGTERM"), lines
+    assert not (out / "metrics.json").exists()
+    if lines[0].endswith("no bag written"):
+        assert not any(out.glob("*.mcap")) and not (out / "metadata.yaml").exists()
+    else:
+        assert "holds the bag up to the interruption" in lines[0], lines
+        assert BagReader(out).message_counts().get("/clock", 0) > 0
+
+
 @pytest.mark.parametrize("name, signals, status", STOP_CASES, ids=[c[0] for c in STOP_CASES])
 def test_inprocess_run_stops_and_writes_nothing(spawn, tmp_path, name, signals, status):
     out = tmp_path / "run"

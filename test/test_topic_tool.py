@@ -116,21 +116,27 @@ def test_echo_matches_a_best_effort_publisher(spawn, ros_domain, publisher):
 
 
 def test_list_shows_topics_and_types(spawn, ros_domain, publisher):
-    rc, out, err = finish(spawn(topic_cmd("list", "-t", "--spin-time", "1.5"), env=ros_domain))
-    assert rc == 0, err
-    lines = out.splitlines()
+    def listing(*args: str) -> list[str]:
+        """Asked again until discovery has found the publisher (a new participant on a
+        loaded two-core machine may take a few seconds to hear it)."""
+        deadline = time.monotonic() + RUN_TIMEOUT_S
+        while True:
+            rc, out, err = finish(
+                spawn(topic_cmd("list", *args, "--spin-time", "1.5"), env=ros_domain)
+            )
+            assert rc == 0, err
+            lines = out.splitlines()
+            if any(line.split(" ")[0] == WHEELS for line in lines):
+                return lines
+            if time.monotonic() > deadline:
+                raise AssertionError(f"{WHEELS} not listed: {lines}")
+
+    lines = listing("-t")
     assert f"{WHEELS} [std_msgs/msg/Float64MultiArray]" in lines
     assert f"{FAST} [std_msgs/msg/Float64]" in lines
-    # the plain listing: asked again until discovery has found the publisher (a new
-    # participant on a loaded two-core machine may take a few seconds to hear it)
-    deadline = time.monotonic() + RUN_TIMEOUT_S
-    while True:
-        rc, out, err = finish(spawn(topic_cmd("list", "--spin-time", "1.5"), env=ros_domain))
-        assert rc == 0, err
-        if WHEELS in out.splitlines() or time.monotonic() > deadline:
-            break
-    assert WHEELS in out.splitlines()
-    assert all(not line.endswith("]") for line in out.splitlines())  # no types without -t
+    lines = listing()
+    assert WHEELS in lines
+    assert all(not line.endswith("]") for line in lines)  # no types without -t
 
 
 def test_echo_unknown_topic_exits_2_with_one_line(spawn, ros_domain):

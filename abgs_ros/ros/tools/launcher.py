@@ -47,7 +47,7 @@ from ...errors import COMPLETED_ON_FALLBACK, BadInput, Interrupted, RunFailed
 from ...exit_status import BAD_INPUT
 from ...model.params import Config, parameter_file
 from ...outputs import DirectoryLock, clear_run_outputs, write_text_atomic
-from ..transport.contract import STEPPING
+from ..transport.contract import CLOCK_TOPIC, STEPPING
 from ..transport.env import node_environment
 
 #: what the plant says when its recorder left mid-run: the recorder's reason comes first
@@ -283,6 +283,26 @@ def watching(live: tuple[str, int] | None, live_wait_s: float, pace: float) -> d
     }
 
 
+def _keep_interrupted_bag(out: Path) -> bool:
+    """Whether an interrupted run's directory holds a bag of at least one step; a bag of
+    none (a signal between the recorder's start and step 0) is no record of anything,
+    and a reader would call it damaged: it goes (its nodes are stopped by now).  A bag
+    that cannot be read is kept: ``abgs report`` says what is wrong with it."""
+    from ...io.bag import BagError, BagReader
+
+    if not any(out.glob("*.mcap")):
+        return False
+    try:
+        steps = BagReader(out).message_counts().get(CLOCK_TOPIC.name, 0)
+    except (BagError, OSError):
+        return True
+    if steps:
+        return True
+    for path in [*out.glob("*.mcap"), out / "metadata.yaml"]:
+        path.unlink(missing_ok=True)
+    return False
+
+
 def run_graph(
     config: Config,
     scenario: str,
@@ -344,7 +364,7 @@ def run_graph(
         shutdown.ignore_further()
         stop_all(list(procs.values()))
         (out / "metrics.json").unlink(missing_ok=True)
-        kept = any(out.glob("*.mcap"))
+        kept = _keep_interrupted_bag(out)
         raise Interrupted(
             exc.signum,
             f"{out} holds the bag up to the interruption, no metrics.json"
