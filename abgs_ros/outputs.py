@@ -32,6 +32,12 @@ def clear_run_outputs(directory: Path) -> None:
     left files that ``abgs replay`` and ``abgs report`` took for the new run's."""
     for name in RUN_OUTPUTS:
         (directory / name).unlink(missing_ok=True)
+    remove_bag(directory)
+
+
+def remove_bag(directory: Path) -> None:
+    """Remove the bag in ``directory``: its metadata.yaml and every *.mcap."""
+    (directory / "metadata.yaml").unlink(missing_ok=True)
     for bag in directory.glob("*.mcap"):
         bag.unlink(missing_ok=True)
 

@@ -21,6 +21,7 @@ from test_isolation import (
     pid_of,
     reference,
 )
+from test_signals import wait_for
 
 from abgs_ros.ros.nodes.plant_node import RECORDER_CHECK_STEPS
 from abgs_ros.ros.tools.launcher import MODULES
@@ -32,12 +33,11 @@ def wait_for_steps(out, timeout_s: float = 60.0) -> None:
     empty until its writer ends a first chunk (a few hundred steps); a bag that exists
     says only that the recorder joined, and on a loaded machine the controllers may
     join seconds later (a recorder stopped then holds nothing: the run has not begun)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if any(bag.stat().st_size > 0 for bag in out.glob("*.mcap")):
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"no step recorded in {out} after {timeout_s:g} s")
+    wait_for(
+        lambda: any(bag.stat().st_size > 0 for bag in out.glob("*.mcap")),
+        timeout_s,
+        f"a recorded step in {out}",
+    )
 
 
 #: how long the recorder is stopped: well past the 2000 steps of history at any speed
@@ -183,11 +183,11 @@ def test_a_killed_plant_or_recorder_fails_the_other(spawn, ros_domain, tmp_path)
         ros_domain,
         tmp_path / "a",
         "/by_hand_a",
-        False,
+        wait=False,
         **{"plant.recorder_timeout_s": 120.0},
     )
     recorder_b, lockstep_b, out_b = split_by_hand(
-        spawn, ros_domain, tmp_path / "b", "/by_hand_b", False
+        spawn, ros_domain, tmp_path / "b", "/by_hand_b", wait=False
     )
     wait_for_steps(out_a)  # both mid-run
     wait_for_steps(out_b)

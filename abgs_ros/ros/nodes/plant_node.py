@@ -369,7 +369,7 @@ class Plant:
         if lag <= c.RECORDER_SLACK_STEPS:
             return
         started = progressed = self._clock()
-        behind = seen = step - recorded.value
+        behind = seen = lag
         while step - recorded.latest() > c.RECORDER_SLACK_STEPS // 2:
             now = self._clock()
             if step - recorded.value < seen:

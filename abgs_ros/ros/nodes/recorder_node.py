@@ -21,7 +21,7 @@ from ... import shutdown
 from ...errors import Interrupted, RunFailed, fallback_message
 from ...io.bag import BagError, BagReader, BagWriter, qos_profiles_yaml
 from ...io.bag_sink import BagSink
-from ...outputs import DirectoryLock, claim_run_directory, write_text_atomic
+from ...outputs import DirectoryLock, claim_run_directory, remove_bag, write_text_atomic
 from ..transport import contract as c
 from ..transport.handshake import (
     DISCOVERY_SETTLE_S,
@@ -353,9 +353,9 @@ class Recorder:
         except RunFailed:
             pass  # the bag could not be finished either; the first reason stands
         if self.counts[c.CLOCK_TOPIC.name] == 0:
-            # the run never started: a bag of no step is no record of anything
-            for path in (self.writer.mcap_path, self.writer.metadata_path):
-                path.unlink(missing_ok=True)
+            # the run never started: a bag of no step is no record of anything (the
+            # directory is this run's, claimed and cleared: its bag is the only one)
+            remove_bag(self.out)
 
     def _custom_data(self, status: str) -> dict:
         return {

@@ -46,7 +46,7 @@ from ... import shutdown
 from ...errors import COMPLETED_ON_FALLBACK, BadInput, Interrupted, RunFailed
 from ...exit_status import BAD_INPUT
 from ...model.params import Config, parameter_file
-from ...outputs import DirectoryLock, clear_run_outputs, write_text_atomic
+from ...outputs import DirectoryLock, clear_run_outputs, remove_bag, write_text_atomic
 from ..transport.contract import CLOCK_TOPIC, STEPPING
 from ..transport.env import node_environment
 
@@ -298,8 +298,7 @@ def _keep_interrupted_bag(out: Path) -> bool:
         return True
     if steps:
         return True
-    for path in [*out.glob("*.mcap"), out / "metadata.yaml"]:
-        path.unlink(missing_ok=True)
+    remove_bag(out)
     return False
 
 
