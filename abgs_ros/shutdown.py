@@ -5,7 +5,14 @@
 noted and otherwise ignored, so a second Ctrl-C cannot cut the clean-up short (the
 clean-up itself is bounded in time).  :func:`die_with_parent` is a ``preexec_fn``
 that makes a child process receive SIGTERM when its parent dies, even by SIGKILL,
-so no node outlives the command that started it.  It also arms
+so no node outlives the command that started it.
+
+A signal can land while Python runs a finaliser (``__del__``, a weakref callback,
+which rclpy's handles have); the exception raised there is not propagated but
+handed to ``sys.unraisablehook``.  :func:`install` hooks that: an Interrupted
+swallowed so is kept (no traceback printed) and raised by the next :func:`check`,
+which every stepping and waiting loop calls, so no stop signal is lost and a run
+never steps on to its end (exit 0) after being told to stop.  It also arms
 :data:`STACK_DUMP_SIGNAL`: ``kill -USR1 PID`` makes a process that hangs print every
 thread's stack to its stderr (a node's log) and carry on.
 """
@@ -29,7 +36,33 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 STACK_DUMP_SIGNAL = signal.SIGUSR1
 _PR_SET_PDEATHSIG = 1
 
-_state: dict[str, Any] = {"first": None, "label": "", "defer": 0, "pending": False, "saved": None}
+_state: dict[str, Any] = {
+    "first": None,
+    "label": "",
+    "defer": 0,
+    "pending": False,
+    "saved": None,
+    "swallowed": False,
+    "saved_hook": None,
+}
+
+
+def _unraisable(unraisable) -> None:
+    if isinstance(unraisable.exc_value, Interrupted):
+        _state["swallowed"] = True  # raised by the next check(); nothing to print
+        return
+    (_state["saved_hook"] or sys.__unraisablehook__)(unraisable)
+
+
+def check() -> None:
+    """Raise the Interrupted that a finaliser swallowed, if one did (cheap: a loop's
+    every step calls it)."""
+    if _state["swallowed"]:
+        _state["swallowed"] = False
+        if _state["defer"]:
+            _state["pending"] = True  # in a critical section: raised when it ends
+            return
+        raise Interrupted(_state["first"])
 
 
 def _handler(signum, _frame):
@@ -49,9 +82,11 @@ def install(label: str = "abgs", defer: bool = False) -> None:
     while a program imports, where an exception would surface as a traceback); a
     signal noted then is raised by that ``install()``."""
     noted = _state["first"] if _state["defer"] and _state["pending"] else None
-    _state.update(first=None, label=label, defer=1 if defer else 0, pending=False)
+    _state.update(first=None, label=label, defer=1 if defer else 0, pending=False, swallowed=False)
     if _state["saved"] is None:  # what restore() puts back (pytest's own, for one)
         _state["saved"] = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
+        _state["saved_hook"] = sys.unraisablehook
+    sys.unraisablehook = _unraisable
     for sig in STOP_SIGNALS:
         signal.signal(sig, _handler)
     with contextlib.suppress(ValueError, OSError):  # no usable stderr: no dumps
@@ -82,6 +117,7 @@ def ignore_further() -> None:
     kill the exit (status -2 instead of 130)."""
     if _state["first"] is None:
         _state["first"] = int(signal.SIGINT)
+    _state["swallowed"] = False  # the stop it would raise is the one under way
     for sig in STOP_SIGNALS:
         signal.signal(sig, signal.SIG_IGN)
 
@@ -97,7 +133,9 @@ def restore() -> None:
     for sig in STOP_SIGNALS:
         previous = saved.get(sig)
         signal.signal(sig, previous if previous is not None else signal.SIG_DFL)
-    _state.update(saved=None, defer=0, pending=False)
+    if _state["saved"] is not None:
+        sys.unraisablehook = _state["saved_hook"] or sys.__unraisablehook__
+    _state.update(saved=None, defer=0, pending=False, swallowed=False, saved_hook=None)
 
 
 def die_with_parent(sig: int = signal.SIGTERM) -> None:

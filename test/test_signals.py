@@ -262,3 +262,120 @@ def test_a_teardown_that_hangs_ends_with_the_nodes_status(spawn, ros_domain):
     assert time.monotonic() - began < 10.0
     err = proc.err()
     assert "Timeout" in err and "hung_close" in err, err
+
+
+#: a stop signal that lands while a finaliser runs: Python does not propagate an
+#: exception raised in ``__del__`` (it goes to sys.unraisablehook), so without a
+#: check in the loop the Interrupted is lost and the run steps on to its end
+SIGNAL_IN_A_FINALISER = """
+import os, signal, sys, time
+from pathlib import Path
+
+MARK = Path(sys.argv[1])
+armed_at = time.monotonic() + float(sys.argv[2])
+
+
+class Finaliser:
+    def __del__(self):
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)  # its handler runs here, in __del__
+            for _ in range(10000):
+                pass
+        except BaseException as exc:
+            MARK.write_text(type(exc).__name__)  # it did land in the finaliser
+            raise
+
+
+def trigger():
+    if time.monotonic() > armed_at and not MARK.exists():
+        Finaliser()  # dies at once: its __del__ runs now
+
+
+def patched(owner, name):
+    original = getattr(owner, name)
+
+    def call(*args, **kwargs):
+        trigger()
+        return original(*args, **kwargs)
+
+    setattr(owner, name, call)
+"""
+
+FINALISER_IN_A_RUN = (
+    SIGNAL_IN_A_FINALISER
+    + """
+from abgs_ros import cli
+from abgs_ros.sim import timeseries
+
+patched(timeseries.TimeSeries, "append")
+sys.exit(cli.main(["run", "--scenario", "split_mu", "--set", "scenarios.split_mu.duration_s=300",
+    "--set", "sim.max_duration_s=300", "--set", "scenarios.split_mu.brake_request_nm=0",
+    "--out", sys.argv[3]]))
+"""
+)
+
+FINALISER_IN_A_WAITING_NODE = (
+    SIGNAL_IN_A_FINALISER
+    + """
+from abgs_ros.ros.nodes import slip_controller_node
+
+patched(time, "sleep")
+sys.exit(slip_controller_node.main([]))
+"""
+)
+
+
+def test_a_stop_signal_that_lands_in_a_finaliser_stops_an_inprocess_run(spawn, tmp_path):
+    mark, out = tmp_path / "landed", tmp_path / "run"
+    proc = spawn(python_cmd("-c", FINALISER_IN_A_RUN, mark, 2.0, out))
+    assert proc.wait(timeout=60) == 128 + signal.SIGTERM, proc.err()
+    assert mark.read_text() == "Interrupted"
+    assert proc.err().strip().splitlines() == ["abgs: interrupted by SIGTERM"]
+    assert not (out / "metrics.json").exists()
+
+
+def test_a_stop_signal_that_lands_in_a_finaliser_stops_a_waiting_node(spawn, ros_domain, tmp_path):
+    """A controller started by hand, waiting for a plant (the ROS way), is stopped."""
+    mark = tmp_path / "landed"
+    proc = spawn(python_cmd("-c", FINALISER_IN_A_WAITING_NODE, mark, 2.0), env=ros_domain)
+    assert proc.wait(timeout=60) == 128 + signal.SIGTERM, proc.err()
+    assert mark.read_text() == "Interrupted"
+    assert "Traceback" not in proc.err() and "Exception ignored" not in proc.err()
+
+
+RECORDER_STOPPED_AS_ITS_BAG_OPENS = """
+import os, signal, sys
+from abgs_ros.ros.nodes import recorder_node
+
+offer = recorder_node.Recorder._record_offer
+
+
+def stop_here(self):
+    offer(self)  # the bag exists and holds the run's offer, no step yet
+    os.kill(os.getpid(), signal.SIGTERM)
+
+
+recorder_node.Recorder._record_offer = stop_here
+sys.exit(recorder_node.main(sys.argv[1:]))
+"""
+
+
+def test_a_recorder_stopped_while_its_bag_opens_leaves_no_bag(spawn, ros_domain, tmp_path):
+    """Between the bag's creation and the recorder's guard: a signal there left an
+    .mcap without its footer (a recorder started by hand; no launcher cleans up)."""
+    out = tmp_path / "run"
+    spawn(python_cmd("-m", "abgs_ros.ros.nodes.plant_node"), env=ros_domain)
+    recorder = spawn(
+        python_cmd(
+            "-c",
+            RECORDER_STOPPED_AS_ITS_BAG_OPENS,
+            "--ros-args",
+            "-p",
+            f"recorder.output_dir:={out}",
+        ),
+        env=ros_domain,
+    )
+    assert recorder.wait(timeout=60) == 128 + signal.SIGTERM, recorder.err()
+    assert "Traceback" not in recorder.err()
+    assert out.is_dir() and not any(out.glob("*.mcap")), sorted(out.iterdir())
+    assert not (out / "metadata.yaml").exists()

@@ -16,6 +16,7 @@ from ..control.slip import SlipController
 from ..control.steering import SteeringController
 from ..model.params import Config
 from ..model.tyre import Surface
+from ..shutdown import check as check_stop
 from . import schedule as sched
 from .plant import PlantSession, Sensors
 from .timeseries import TimeSeries
@@ -69,6 +70,7 @@ def run_inprocess(
     start = time.perf_counter()
     next_report = 0.0
     while True:
+        check_stop()
         sensors: Sensors = plant.sensors()
         values.begin(sched.sensor_values(sensors))
         for stepper in stages:

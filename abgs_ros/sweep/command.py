@@ -13,6 +13,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .. import shutdown
 from ..errors import BadInput, Interrupted, RunFailed
 from .spec import Run, SweepSpec, describe, load_spec, runs
 from .worker import TIMING_KEYS, Task, scalars
@@ -131,6 +132,7 @@ def _run_all(spec, todo: list[Run], out: Path, jobs: int, scheduler, before: int
             row = make_row(spec, todo[result["index"]], result)
             writer.add(row)
             progress.update(row["status"] != "ok")
+            shutdown.check()
     except Interrupted as exc:
         writer.flush()  # what finished is kept
         kept = before + progress.now

@@ -19,6 +19,7 @@ from rclpy.serialization import serialize_message
 
 from ...errors import Interrupted, RunFailed
 from ...io.diagnostics import HEARTBEAT_S, RunDiagnostics
+from ...shutdown import check as check_stop
 from ...sim.pacing import Pacer
 from ...sim.plant import PlantSession
 from ...sim.schedule import ACT, SENSE
@@ -326,6 +327,7 @@ class Plant:
 
     def sense(self) -> None:
         """The sense stage: publish step k's sensors, then what only the recorder reads."""
+        check_stop()
         session, publish = self.session, self._publish
         sensors = session.sensors(diagnostics=False)
         for name, data in controller_messages(sensors, self.period_ns).items():

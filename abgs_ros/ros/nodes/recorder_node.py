@@ -9,6 +9,7 @@ finished cleanly on SIGINT / SIGTERM too.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 import time
@@ -103,6 +104,18 @@ class Recorder:
         self.period_ns = round(self.config.sim.control_period_s * NS)
         self.inbox = Inbox(node, c.STEP_TOPICS, raw=True, status=STATUS_TOPICS)
         self.writer = self._writer(run, offload)
+        try:
+            self._prepare(node)
+        except BaseException:
+            # stopped or failed before guard() is entered: no bag of no step is left
+            # behind (nor an .mcap without its footer); what stopped it goes on
+            with contextlib.suppress(OSError, BagError):
+                self.writer.close({"abgs_status": "failed"})
+            remove_bag(self.out)
+            raise
+
+    def _prepare(self, node) -> None:
+        """The bag's topics and the run's offer in it; flow control's publisher."""
         self._send = getattr(self.writer, "send", lambda: None)
         for topic in c.STEP_TOPICS:
             self.writer.add_topic(

@@ -424,6 +424,7 @@ def _wait_for_run(procs: dict, processes, logs: Path, deadline: float, timeout_s
             raise failure
         if all(_ended_well(n, procs[n].poll(), processes, logs) for n in ends):
             break
+        shutdown.check()
         if time.monotonic() > deadline:
             running = [n for n, p in procs.items() if p.poll() is None]
             _dump_stacks([procs[n] for n in running])

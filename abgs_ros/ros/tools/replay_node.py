@@ -126,6 +126,7 @@ def _wait_for_subscribers(pubs: dict, count: int, timeout_s: float, log) -> bool
     """True once every publisher has ``count`` subscribers; False (said) after the timeout."""
     deadline = time.monotonic() + timeout_s
     while any(p.get_subscription_count() < count for p in pubs.values()):
+        shutdown.check()
         if time.monotonic() > deadline:
             short = sorted(t for t, p in pubs.items() if p.get_subscription_count() < count)
             log(
@@ -148,6 +149,7 @@ def _publish_once(reader, selected: dict, pubs: dict, clock_pub, rate: float, lo
     last_clock = None
     sent = 0
     for message in reader.messages(list(selected)):
+        shutdown.check()
         if first_ns is None:
             first_ns = message.log_time_ns
         if rate > 0:

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 from ...errors import BadInput, RunFailed
 from ...model.params import Config, load_config
+from ...shutdown import check as check_stop
 from . import contract as c
 from .lockstep import READY_TOPIC, Inbox, deliver_all
 
@@ -251,6 +252,7 @@ def join_run(
     deadline = time.monotonic() + timeout_s
     first_at = None
     while first_at is None or time.monotonic() < first_at + settle_s:
+        check_stop()
         inbox.poll()
         while queue:
             try:

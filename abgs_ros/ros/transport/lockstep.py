@@ -13,6 +13,7 @@ from collections import deque
 from collections.abc import Iterable
 
 from ...errors import RunFailed
+from ...shutdown import check as check_stop
 from . import rclpy_adapter
 from .contract import STRING, Topic, lockstep_qos, message_class, progress_qos, status_qos
 from .rclpy_adapter import take
@@ -171,6 +172,7 @@ def wait_until(predicate, timeout_s: float, what: str, poll_s: float = 0.005) ->
     """Poll ``predicate`` until true; RuntimeError naming ``what`` after ``timeout_s``."""
     deadline = time.monotonic() + timeout_s
     while not predicate():
+        check_stop()
         if time.monotonic() > deadline:
             raise RunFailed(f"timed out after {timeout_s:.0f} s waiting for {what}")
         time.sleep(poll_s)

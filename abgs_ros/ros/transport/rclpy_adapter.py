@@ -22,6 +22,8 @@ drives both and fails loudly when the installed rclpy is not one of
 
 from __future__ import annotations
 
+from ...shutdown import check as check_stop
+
 #: rclpy releases (major.minor) these internals were checked against
 TESTED_RCLPY_VERSIONS = ("9.1",)
 
@@ -70,6 +72,7 @@ class WaitSet:
         for handle in handles:
             ws.add_subscription(handle)
         ws.wait(int(timeout_s * 1e9))
+        check_stop()  # a stop signal that a finaliser swallowed while waiting
 
 
 def raw_publisher(publisher):
