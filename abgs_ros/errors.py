@@ -42,7 +42,7 @@ COMPLETED_ON_FALLBACK = "the run completed on a fallback"
 
 def fallback_message(fallbacks: list[dict]) -> str:
     """One line: the run completed, but not with the controllers it was meant to have
-    (metrics.json says so in ``fallbacks``; ``abgs run`` and the recorder exit 1)."""
+    (metrics.json says so in ``fallbacks``; ``abgs run``, the plant and the recorder exit 1)."""
     parts = [
         f"{f.get('controller')} replaced by {f.get('fallback')} at t = {f.get('time_s', 0):.3f} s"
         for f in fallbacks

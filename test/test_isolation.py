@@ -379,3 +379,33 @@ def test_a_controller_killed_during_start_up_fails_the_run_at_once(spawn, ros_do
     status, _, err = finish(run, 60)
     assert status == 1 and "slip_controller was killed by SIGKILL" in err, err
     assert time.monotonic() - started < 15
+
+
+def test_nodes_started_by_hand_say_a_run_completed_on_a_fallback(spawn, ros_domain, tmp_path):
+    """The slip controller, started by hand, is killed mid-run: the plant falls back
+    to the driver's torque and completes the run.  Neither the plant nor the recorder
+    exits 0 on it (the plant did): the numbers are not those of the graph started.
+    The steering controller, whose lagged inputs stop with it, carries on (0.5 s,
+    inside the plant's 2 s fallback timeout)."""
+    import os
+    import signal
+
+    out = tmp_path / "by_hand"
+    coast = [f"{k}:={v}" for k, v in COASTING.items()]
+    recorder = node(spawn, ros_domain, "recorder", f"recorder.output_dir:={out}")
+    slip = node(spawn, ros_domain, "slip_controller")
+    steering = node(spawn, ros_domain, "steering_controller")
+    plant = node(spawn, ros_domain, "plant", "run.scenario:=split_mu", *coast)
+    deadline = time.monotonic() + 60
+    while "step 0 begins" not in plant.err():
+        assert time.monotonic() < deadline and plant.poll() is None, plant.err()
+        time.sleep(0.05)
+    os.kill(slip.pid, signal.SIGKILL)
+    for proc in (plant, recorder):
+        status, _, err = finish(proc, 120)
+        assert status == 1, err
+        line = err.strip().splitlines()[-1]
+        assert "the run completed on a fallback (slip_controller replaced by driver" in line
+    assert finish(steering, 60)[0] == 0, steering.err()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert [f["controller"] for f in metrics["fallbacks"]] == ["slip_controller"]

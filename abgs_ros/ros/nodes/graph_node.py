@@ -177,6 +177,9 @@ class Host:
         if self.recorder is not None:
             with as_node(RECORDER):
                 return self.recorder.finish(interrupted=False)
+        if self.plant is not None:
+            with as_node(PLANT):
+                return self.plant.outcome()
         return 0
 
     def _drive(self) -> None:

@@ -17,7 +17,7 @@ from contextlib import contextmanager
 
 from rclpy.serialization import serialize_message
 
-from ...errors import Interrupted, RunFailed
+from ...errors import Interrupted, RunFailed, fallback_message
 from ...io.diagnostics import HEARTBEAT_S, RunDiagnostics
 from ...shutdown import check as check_stop
 from ...sim.pacing import Pacer
@@ -315,6 +315,15 @@ class Plant:
                 if self.act(self.fallback_timeout_s):
                     break
             self.end_stepping()
+        return self.outcome()
+
+    def outcome(self) -> int:
+        """0 for a run stepped with the controllers asked for.  One that completed with
+        a controller replaced by its fallback is RunFailed (status 1), as the recorder
+        and abgs run say: a plant started by hand exited 0 on it."""
+        fallbacks = [e for e in self.events if e.get("kind") == "fallback"]
+        if fallbacks:
+            raise RunFailed(fallback_message(fallbacks))
         return 0
 
     def begin_stepping(self) -> None:

@@ -213,14 +213,14 @@ def _failure(procs: dict, layout: tuple, logs: Path):
 
 
 def _ended_well(name: str, rc: int | None, layout, logs: Path) -> bool:
-    """Process ``name`` exited 0, or it hosts the recorder, which wrote the whole run's
-    metrics.json and exited 1 because a controller was replaced by its fallback (the
-    run is recorded; ``abgs run`` says so itself, from metrics.json)."""
+    """Process ``name`` exited 0, or it hosts the recorder or the plant, which exit 1
+    when the run completed with a controller replaced by its fallback (the recorder
+    wrote the whole run's metrics.json; ``abgs run`` says so itself, from it)."""
     if rc == 0:
         return True
     return (
         rc == 1
-        and name == _host_of("recorder", layout)
+        and name in (_host_of("recorder", layout), _host_of("plant", layout))
         and COMPLETED_ON_FALLBACK in _error_line(logs / f"{name}.log")
     )
 
