@@ -79,6 +79,31 @@ def test_a_hung_controller_is_replaced_by_its_fallback(spawn, ros_domain, tmp_pa
     assert counts["/clock"] == steps and counts["/steering_correction"] == steps
     # conventional braking from t = 1 s: the wheels lock
     assert max(metrics["max_slip"]) == 1.0
+    bag_diagnostics_say_the_fallback(out)
+
+
+def bag_diagnostics_say_the_fallback(out) -> None:
+    """/diagnostics in the bag, decoded by mcap_ros2 and by rosbags (neither is our
+    code): the run's last status is WARN, names the fallback, and the slip
+    controller's own status says it was replaced."""
+    from mcap_ros2.reader import read_ros2_messages
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    mcap_file = next(out.glob("*.mcap"))
+    last = [m.ros_msg for m in read_ros2_messages(str(mcap_file), topics=["/diagnostics"])][-1]
+    status = {s.name: s for s in last.status}
+    values = {v.key: v.value for v in status["abgs/run"].values}
+    assert status["abgs/run"].level == 1 and values["fallbacks"] == "1", values
+    assert "slip_controller" in values["fallback_0"], values
+    assert status["abgs/slip_controller"].level == 1  # WARN
+    store = get_typestore(Stores.LATEST)
+    with Reader(out) as reader:
+        connections = [c for c in reader.connections if c.topic == "/diagnostics"]
+        raw = [r for _, _, r in reader.messages(connections=connections)][-1]
+        msg = store.deserialize_cdr(raw, connections[0].msgtype)
+    run = next(s for s in msg.status if s.name == "abgs/run")
+    assert run.level == 1 and {v.key: v.value for v in run.values}["fallbacks"] == "1"
 
 
 def test_outside_processes_see_the_composed_nodes(spawn, ros_domain, tmp_path):
