@@ -69,3 +69,18 @@ def test_parameter_overrides_lists_what_no_node_declared():
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_one_context_delivers_every_contract_topic_during_publish(ros_domain):
+    """What the composed layout stands on, and what ``abgs bench``'s transport floor
+    measures: in one context every reader of each per-step topic holds its message as
+    soon as ``publish()`` returns (measure_floor fails if one does not)."""
+    from abgs_ros.ros.tools.bench_floor import measure_floor
+    from abgs_ros.ros.transport import contract
+    from abgs_ros.sim import schedule
+
+    floor = measure_floor(steps=200, warmup=20)
+    assert floor["publishes_per_step"] == len(contract.STEP_TOPICS)
+    readers = sum(len(stage.inputs) for stage in schedule.STAGES)
+    assert floor["takes_per_step"] == readers + len(contract.STEP_TOPICS)
+    assert 0 < floor["step_us"] <= floor["p90_us"]

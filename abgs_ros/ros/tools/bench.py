@@ -103,6 +103,7 @@ def measure(
     transports: bool = False,
 ) -> dict:
     from ...sim.engine import run_inprocess
+    from .bench_floor import measure_floor
 
     config = load_config(overrides=overrides)
     ping = ping_pong(samples, progress)
@@ -122,6 +123,12 @@ def measure(
     progress("in-process engine ...")
     result = run_inprocess(config, scenario, mode)
     sim_time = result.series.arrays()["time_s"][-1]
+    inprocess_step_us = 1e6 * result.wall_time_s / len(result.series)
+    progress("the composed layout's transport floor (the topic contract, no physics) ...")
+    floor = measure_floor()
+    # the best a composed step can be: the contract's transport plus the physics and
+    # control of the in-process engine, with no Python between them
+    bound_us = floor["step_us"] + inprocess_step_us
     out = {
         "scenario": scenario,
         "mode": mode,
@@ -131,7 +138,15 @@ def measure(
         "ping_pong_pair_medians_us": ping["pair_medians_us"],
         "layouts": figures,
         "inprocess_rtf": float(sim_time / result.wall_time_s),
-        "inprocess_step_us": 1e6 * result.wall_time_s / len(result.series),
+        "inprocess_step_us": inprocess_step_us,
+        "composed_floor": {
+            "transport_us": floor["step_us"],
+            "transport_p90_us": floor["p90_us"],
+            "publishes_per_step": floor["publishes_per_step"],
+            "takes_per_step": floor["takes_per_step"],
+            "step_bound_us": bound_us,
+            "rtf_bound": 1e6 * config.sim.control_period_s / bound_us,
+        },
     }
     if compared:
         out["transports"] = compared
@@ -214,6 +229,13 @@ def main(argv: list[str] | None = None) -> int:
         for layout, f in per_layout.items():
             print(f"{layout:10} {f['step_us']:11.1f} {f['rtf_1khz']:17.2f}   Fast DDS {name}")
     print(f"in-process real-time factor        {figures['inprocess_rtf']:9.1f}")
+    floor = figures["composed_floor"]
+    print(
+        f"composed transport floor           {floor['transport_us']:9.1f} us "
+        f"({floor['publishes_per_step']} publishes, {floor['takes_per_step']} takes a step); "
+        f"with the in-process step {floor['step_bound_us']:.1f} us: "
+        f"real-time factor at most {floor['rtf_bound']:.2f}"
+    )
     return 0
 
 
