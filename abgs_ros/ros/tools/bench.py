@@ -218,6 +218,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(figures))
         return 0
+    _print_table(figures)
+    return 0
+
+
+def _print_table(figures: dict) -> None:
     print(f"ping-pong round trip (median)      {figures['ping_pong_us']:9.1f} us")
     print("layout       step [us]  step/ping-pong  real-time factor (1 kHz)")
     for layout, f in figures["layouts"].items():
@@ -236,7 +241,6 @@ def main(argv: list[str] | None = None) -> int:
         f"with the in-process step {floor['step_bound_us']:.1f} us: "
         f"real-time factor at most {floor['rtf_bound']:.2f}"
     )
-    return 0
 
 
 def _sweep_arguments(parser, number) -> None:
