@@ -23,6 +23,7 @@ from mcap.stream_reader import StreamReader
 
 from abgs_ros.cli import main as abgs
 from abgs_ros.io.bag import BagReader, BagWriter
+from abgs_ros.io.bag_series import series_from_bag
 from abgs_ros.io.runbag import STATUS_TOPICS, STEP_TOPICS, encode_string, write_run_bag
 from abgs_ros.model.params import load_config
 from abgs_ros.sim.engine import run_inprocess
@@ -253,10 +254,15 @@ def test_a_controller_the_plant_replaced_is_not_damage(whole, tmp_path, capsys):
         event,
     )
     metrics = json.loads((bag / "metrics.json").read_text())
-    metrics.update(messages=BagReader(bag).message_counts(), fallbacks=[event])
+    # as the recorder writes it: the metrics of what the bag holds, and its counts
+    config = load_config()
+    held = compute_metrics(
+        config, "straight_dry", "integrated", "graph", series_from_bag(bag, config), 1.0
+    )
+    metrics.update(held, messages=BagReader(bag).message_counts(), fallbacks=[event])
     (bag / "metrics.json").write_text(json.dumps(metrics))
     code, err, text = report(bag, tmp_path / "out", capsys)
-    assert code == 0 and err == [] and "Incomplete" not in text
+    assert code == 0 and err == [] and "Incomplete" not in text, err
     assert metric_rows(text)["steps"] == str(steps)
     assert "slip_controller stopped answering" in text  # a note, not a warning
     # the same bag, but nothing says the controller was replaced: damage
@@ -323,3 +329,17 @@ def test_subprocess_one_line_no_traceback(whole, tmp_path):
         .read_text()
         .startswith(f"**Incomplete bag**: read {read} of {steps} steps")
     )
+
+
+def test_a_bag_beside_an_edited_metrics_json_reports_the_bag(whole, tmp_path, capsys):
+    """metrics.json edited by hand (or another run's of the same step count): the whole
+    bag is reported from its own messages, the disagreement named, exit status 1."""
+    directory, _, steps = whole
+    out_dir, _ = _copy(directory, tmp_path, "edited")
+    metrics = json.loads((out_dir / "metrics.json").read_text())
+    metrics["stopping_distance_m"] = 12.0
+    (out_dir / "metrics.json").write_text(json.dumps(metrics))
+    code, err, text = report(out_dir, tmp_path / "report", capsys)
+    assert code == 1 and len(err) == 1 and "stopping_distance_m = 12.0" in err[0], err
+    assert float(metric_rows(text)["stopping_distance_m"]) != 12.0
+    assert metric_rows(text)["steps"] == str(steps)

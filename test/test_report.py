@@ -188,3 +188,34 @@ def test_cli_report_bad_dir_subprocess(tmp_path):
     assert (
         len(lines) == 1 and lines[0].startswith("abgs: error:") and "Traceback" not in proc.stderr
     )
+
+
+def _copy_run(src, dst):
+    dst.mkdir()
+    for name in ("metrics.json", "timeseries.csv", "parameters.yaml"):
+        (dst / name).write_bytes((src / name).read_bytes())
+    return dst
+
+
+def test_metrics_of_another_run_or_edited_are_refused(tmp_path, run_dir, capsys):
+    """metrics.json must describe the series beside it: another run's file (two runs'
+    files in one directory) or a hand-edited number is exit 1 naming the key, and no
+    report, instead of a report of one run's numbers over another's figures."""
+    other = tmp_path / "other"
+    assert abgs(["run", "--scenario", "split_mu", "--mode", "abs", "--out", str(other)]) == 0
+    capsys.readouterr()
+    mixed = _copy_run(run_dir, tmp_path / "mixed")
+    (mixed / "metrics.json").write_bytes((other / "metrics.json").read_bytes())
+    assert report.main([str(mixed)]) == 1
+    assert "metrics.json is not of this run" in _one_line_error(capsys)
+    assert not (mixed / "report" / "report.md").exists()
+
+    edited = _copy_run(run_dir, tmp_path / "edited")
+    metrics = json.loads((edited / "metrics.json").read_text())
+    metrics["braking_efficiency"] = 1.5
+    (edited / "metrics.json").write_text(json.dumps(metrics))
+    assert report.main([str(edited)]) == 1
+    assert "braking_efficiency = 1.5" in _one_line_error(capsys)
+
+    # the untouched copy reports, exit 0: the check recomputes, it does not guess
+    assert report.main([str(_copy_run(run_dir, tmp_path / "same"))]) == 0

@@ -28,12 +28,19 @@ says), a message whose stamp is not its step's, and counts in the file's summary
   scripts notice; the partial report is still written, marked as above;
 * with fewer than two readable steps nothing is written: ``abgs: error: ...``, status 1.
 
+metrics.json must be of the series beside it: :func:`~.report_load.metrics_mismatch`
+recomputes the metrics from the series (when the configuration is the run's) and
+names the first value that differs.  Beside ``timeseries.csv`` that is exit 1 and no
+report; beside a bag it is one more problem of the bag (its own metrics reported,
+marked incomplete, exit 1).
+
 Outputs are never partial files that look whole: each figure is written under a
 temporary name and renamed, a previous ``report.md`` is removed before the figures
 are drawn, and the new ``report.md`` is written (the same way) last.
 
-Exit status: 0 a report of a whole run; 1 a damaged bag (report marked incomplete)
-or an I/O failure; 2 bad input (no such path, no metrics.json, a foreign file).
+Exit status: 0 a report of a whole run; 1 a damaged bag (report marked incomplete),
+a metrics.json not of the run's series, or an I/O failure; 2 bad input (no such path,
+no metrics.json, a foreign file).
 
 :func:`compare_charts` draws the bar charts of ``abgs compare`` (stopping distance with the
 oracle and ideal limits, braking efficiency, path deviation, heading change).

@@ -11,6 +11,7 @@ rules for a damaged bag are in :mod:`.report`.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from ..errors import BadInput, RunFailed, io_error
@@ -152,6 +153,48 @@ def computed_metrics(config, scenario: str, mode: str, series, counts: dict[str,
     return metrics
 
 
+#: metrics.json keys that measure the machine or the graph, not what the series shows
+NOT_FROM_SERIES = ("wall_time_s", "real_time_factor")
+
+
+def _same(stated, computed) -> bool:
+    if isinstance(stated, list) and isinstance(computed, list):
+        return len(stated) == len(computed) and all(map(_same, stated, computed))
+    if isinstance(stated, bool) or isinstance(computed, bool) or stated is None:
+        return stated == computed
+    if isinstance(stated, int | float) and isinstance(computed, int | float):
+        if math.isnan(stated) or math.isnan(computed):
+            return math.isnan(stated) and math.isnan(computed)
+        return math.isclose(stated, computed, rel_tol=1e-9, abs_tol=1e-12)
+    return stated == computed
+
+
+def metrics_mismatch(metrics: dict, config, series, source: str) -> str | None:
+    """Where metrics.json disagrees with the metrics of the series it sits beside, or
+    None: two runs' files in one directory, or a file edited by hand, must not be
+    reported as one run.  Checked when the configuration is the run's (its
+    parameters_sha256); the metrics are recomputed from the series as the run did."""
+    from ..sim.metrics import compute_metrics
+
+    if metrics.get("parameters_sha256") != config.sha256():
+        return None  # another configuration: the report says so (report_doc), not this
+    scenario, mode = str(metrics["scenario"]), str(metrics.get("mode", "?"))
+    if scenario not in config.scenarios:
+        return f"metrics.json names scenario {scenario!r}, which the configuration lacks"
+    try:
+        computed = compute_metrics(
+            config, scenario, mode, str(metrics.get("engine", "?")), series, 0.0
+        )
+    except Exception as exc:  # noqa: BLE001 - a series of another scenario may not compute
+        return f"metrics.json's {scenario} / {mode} cannot be computed from {source} ({exc})"
+    for key, value in computed.items():
+        if key in NOT_FROM_SERIES or key not in metrics:
+            continue
+        if not _same(metrics[key], value):
+            return f"metrics.json says {key} = {metrics[key]!r}, {source} gives {value!r}"
+    return None
+
+
 def load(target: Path, config, label: str | None = None):
     """(RunData, source, BagSeries or None) of a run directory or .mcap file."""
     run_dir, bag = locate(target)
@@ -160,6 +203,12 @@ def load(target: Path, config, label: str | None = None):
         series, source = load_series(run_dir, config)
         if len(series) < 2:
             raise ReportError(f"{run_dir}: the time series has {len(series)} rows; nothing to plot")
+        problem = metrics_mismatch(metrics, config, series, source)
+        if problem:
+            raise RunFailed(
+                f"{run_dir}: {problem}: metrics.json is not of this run (two runs' files "
+                f"in one directory, or an edited file); nothing reported"
+            )
         return run_from_series(series, metrics, config, label), source, None
     metrics = read_metrics(run_dir, required=False)  # a killed recorder leaves none
     read = read_run_bag(bag, config, metrics)
@@ -169,6 +218,10 @@ def load(target: Path, config, label: str | None = None):
         )
     if len(read.series) < 2:
         raise ReportError(f"{target}: the time series has {len(read.series)} rows; nothing to plot")
+    if metrics is not None and not read.damaged:
+        problem = metrics_mismatch(metrics, config, read.series, "the bag")
+        if problem:  # reported like a damaged bag: the bag's own numbers, exit status 1
+            read.problems.append(problem)
     if read.damaged or metrics is None:
         scenario, mode = _scenario_and_mode(run_dir, metrics, read.custom_data)
         if scenario not in config.scenarios:
