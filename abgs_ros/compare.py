@@ -5,7 +5,8 @@ A fixed grid on the machinery of ``abgs sweep`` (abgs_ros/sweep/): each run is a
 ``OUT/<scenario>-<mode>`` (with more than one sensing model,
 ``OUT/<scenario>-<mode>-<sensing>``); the in-process runs go to the sweep's pool of
 ``--jobs`` workers.  ``compare.md`` and ``compare.json`` are written last: their
-presence says the comparison is complete.
+presence says the comparison is complete (an earlier comparison's are removed before
+the first run).
 """
 
 from __future__ import annotations
@@ -110,6 +111,7 @@ def cmd_compare(args) -> int:
     for model in sensing:  # each sensing model's configuration is valid, before any run
         load_config(flat={**base, "sensing.model": model})
     digest = install_base(base)
+    _clear_summary(out)
     # the fixed grid: scenarios x modes x sensing models, each run into its directory
     grid = [(s, m, model) for s in scenarios for m in modes for model in sensing]
     tasks = [
@@ -147,6 +149,22 @@ def cmd_compare(args) -> int:
         f"\nwrote {out}/compare.md, compare.json" + (f" and {len(charts)} charts" if charts else "")
     )
     return 0
+
+
+SUMMARY_FILES = ("compare.md", "compare.json")
+
+
+def _clear_summary(out: Path) -> None:
+    """An earlier comparison's compare.md and compare.json go before any run: they say a
+    comparison is complete, and one stopped half-way must not leave them beside runs of
+    another configuration.  Written again, whole, at the end."""
+    from .errors import io_error
+
+    for name in SUMMARY_FILES:
+        try:
+            (out / name).unlink(missing_ok=True)
+        except OSError as exc:
+            raise io_error(exc, "remove") from None
 
 
 def _run_all(tasks: list, base: dict, workers: int) -> list[dict]:

@@ -4,12 +4,14 @@ Reads and checks the SPEC (:mod:`.spec`), leaves out the runs DIR already holds 
 resumed or extended sweep), runs the rest (:mod:`.executors`), writing their rows as
 they finish (:mod:`.table`), then compacts the table and writes the summary
 (:mod:`.summary`).  Exit status 0 when every run succeeded, 1 when any failed (each
-failure is a row with its error), 2 for a bad SPEC or argument, 130 on SIGINT (what
-finished is kept: run the same command again to resume).
+failure is a row with its error) or on an I/O failure (a full disk: that run is not
+stored), 2 for a bad SPEC or argument, 130 on SIGINT (what finished is kept: run the
+same command again to resume).
 """
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from pathlib import Path
 
@@ -53,11 +55,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _dry_run(spec: SweepSpec, planned: list[Run], out: Path | None) -> int:
-    done = _done(out, planned) if out is not None and out.is_dir() else set()
+    todo = _todo(spec, out, planned) if out is not None and out.is_dir() else planned
+    done = len(planned) - len(todo)
     print(
         f"{len(planned)} runs ({len(spec.scenarios)} scenario(s) x {len(spec.modes)} mode(s) "
         f"x {_points(spec)} grid point(s) x {max(spec.samples, 1)} sample(s))"
-        + (f"; {len(done)} already in {out}" if done else "")
+        + (f"; {done} already in {out}" if done else "")
     )
     for run in planned[:DRY_RUN_SHOWN]:
         print(f"  {run.key[:12]}  {describe(run)}")
@@ -88,15 +91,48 @@ def _done(out: Path, planned: list[Run]) -> set[str]:
     return done
 
 
+def _todo(spec: SweepSpec, out: Path, planned: list[Run]) -> list[Run]:
+    """The runs DIR does not hold yet: those without a row, and with ``keep_series``
+    those whose run produced metrics but whose ``series/KEY/`` is not whole (a SPEC
+    that now keeps the series, after a sweep that did not)."""
+    from .table import ran_keys
+
+    done = _done(out, planned)
+    if spec.keep_series:
+        series = out / "series"
+        done -= {k for k in ran_keys(out) if not (series / k / "metrics.json").is_file()}
+    return [r for r in planned if r.key not in done]
+
+
+def _set_aside(out: Path) -> None:
+    """Before anything runs into DIR: the summary and the table of an earlier sweep go
+    (summary.md first, it says the summary is whole; results.parquet back among the
+    parts, the record), so a sweep stopped half-way leaves nothing that looks whole and
+    disagrees with spec.yaml.  _finish writes them again."""
+    from .summary import FIGURE_NAMES, FIGURES, SUMMARY
+    from .table import reopen
+
+    try:
+        (out / SUMMARY).unlink(missing_ok=True)
+        for name in FIGURE_NAMES:
+            (out / FIGURES / name).unlink(missing_ok=True)
+    except OSError as exc:
+        raise RunFailed(f"cannot remove {exc.filename}: {exc.strerror}") from None
+    reopen(out)
+
+
 def sweep(spec: SweepSpec, planned: list[Run], out: Path, jobs: int, scheduler) -> int:
     from ..outputs import DirectoryLock, check_writable_dir, write_text_atomic
     from .table import clear_temporaries
 
+    if out.exists() and not out.is_dir():
+        raise RunFailed(f"--out {out}: not a directory (a file of that name is in the way)")
     check_writable_dir(out)
     with DirectoryLock(out, "sweep"):
         clear_temporaries(out)
-        done = _done(out, planned)
-        todo = [r for r in planned if r.key not in done]
+        todo = _todo(spec, out, planned)
+        if todo:
+            _set_aside(out)
         write_text_atomic(out / "spec.yaml", spec.path.read_text(encoding="utf-8"))
         if todo:
             _run_all(spec, todo, out, jobs, scheduler, len(planned) - len(todo))
@@ -127,12 +163,21 @@ def _run_all(spec, todo: list[Run], out: Path, jobs: int, scheduler, before: int
     )
     writer = PartWriter(out)
     progress = Progress(before + len(todo), before)
+    finished = results(tasks, spec.base, min(jobs, len(todo)), scheduler)
     try:
-        for result in results(tasks, spec.base, min(jobs, len(todo)), scheduler):
-            row = make_row(spec, todo[result["index"]], result)
-            writer.add(row)
-            progress.update(row["status"] != "ok")
-            shutdown.check()
+        with contextlib.closing(finished):  # the workers end here, whatever ends the loop
+            for result in finished:
+                if result.get("io_error"):  # a full disk: the sweep's failure, not the run's
+                    writer.flush()  # what finished is kept; this run is not
+                    kept = before + progress.now
+                    raise RunFailed(
+                        f"{result['error']} ({kept} of {progress.total} runs kept in {out}; "
+                        "run again to resume)"
+                    )
+                row = make_row(spec, todo[result["index"]], result)
+                writer.add(row)
+                progress.update(row["status"] != "ok")
+                shutdown.check()
     except Interrupted as exc:
         writer.flush()  # what finished is kept
         kept = before + progress.now

@@ -68,7 +68,7 @@ RUN_KEYS = ("run.scenario", "run.mode", "run.surface_known", "use_sim_time")
 class Run:
     """One run of a sweep: its scenario, mode and parameters (the varied ones)."""
 
-    key: str  # hash of the full parameter set (the resume key)
+    key: str  # hash of the full parameter set and its sample (the resume key)
     scenario: str
     mode: str
     sample: int  # index of its random sample; -1 when the SPEC draws none
@@ -104,10 +104,17 @@ def digest(flat: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def run_key(base_digest: str, scenario: str, mode: str, params) -> str:
+def run_key(
+    base_digest: str, scenario: str, mode: str, params, seed: int = 0, sample: int = -1
+) -> str:
     """The hash of a run's full parameter set: the base configuration (by digest), its
-    scenario and mode, and its own values."""
-    text = json.dumps([base_digest, scenario, mode, sorted(params)], default=repr)
+    scenario and mode, and its own values; and, when the SPEC samples, its seed and
+    sample index (two samples that drew the same values, as ``integers:`` and
+    ``choice:`` do, are two runs, two rows)."""
+    head: list = [base_digest, scenario, mode, sorted(params)]
+    if sample >= 0:
+        head += [seed, sample]
+    text = json.dumps(head, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
@@ -306,6 +313,11 @@ def draws(spec: SweepSpec) -> dict[str, list]:
 def runs(spec: SweepSpec) -> list[Run]:
     """Every run of the sweep, in a fixed order: scenario, mode, grid point, sample."""
     grid = {k: [_checked(spec, k, v) for v in values] for k, values in spec.grid.items()}
+    for key, values in grid.items():  # a repeated value: two runs of one key, one row
+        seen = [json.dumps(float(v) if _is_number(v) else v, default=repr) for v in values]
+        if len(set(seen)) != len(seen):
+            twice = next(v for v, s in zip(values, seen, strict=True) if seen.count(s) > 1)
+            raise _fail(spec.path, f"grid.{key}", f"the value {twice!r} is listed twice")
     count = len(spec.scenarios) * len(spec.modes) * max(spec.samples, 1)
     for values in grid.values():
         count *= len(values)
@@ -319,7 +331,8 @@ def runs(spec: SweepSpec) -> list[Run]:
     for scenario, mode, point, i in itertools.product(spec.scenarios, spec.modes, points, samples):
         params = list(zip(grid, point, strict=True))
         params += [(k, sampled[k][i]) for k in spec.random]
-        out.append(Run(run_key(base, scenario, mode, params), scenario, mode, i, tuple(params)))
+        key = run_key(base, scenario, mode, params, spec.seed, i)
+        out.append(Run(key, scenario, mode, i, tuple(params)))
     return out
 
 

@@ -29,6 +29,9 @@ PERCENTILES = (5, 50, 95)
 #: a run whose heading strayed this far from the intended one on the way has spun
 SPUN_DEG = 90.0
 FIGURES = "figures"
+SUMMARY = "summary.md"
+#: the figures write_summary makes, under FIGURES
+FIGURE_NAMES = ("efficiency_vs_parameters.png", "efficiency_histogram.png")
 BINS = 12
 
 
@@ -217,8 +220,8 @@ def write_summary(out: Path, table, spec) -> Path:
     columns = table.to_pydict()
     params = spec.varied
     figures = [
-        efficiency_figure(columns, params, out / FIGURES / "efficiency_vs_parameters.png"),
-        histogram_figure(columns, out / FIGURES / "efficiency_histogram.png"),
+        efficiency_figure(columns, params, out / FIGURES / FIGURE_NAMES[0]),
+        histogram_figure(columns, out / FIGURES / FIGURE_NAMES[1]),
     ]
     text = [
         f"# abgs sweep: {spec.path.name}",
@@ -252,6 +255,6 @@ def write_summary(out: Path, table, spec) -> Path:
         "",
     ]
     text += [f"![{f.stem}]({FIGURES}/{f.name})" for f in figures if f is not None]
-    path = out / "summary.md"
+    path = out / SUMMARY
     write_text_atomic(path, "\n".join(text) + "\n")
     return path

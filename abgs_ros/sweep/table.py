@@ -8,6 +8,8 @@ full disk keeps every part it renamed, and a part is whole or absent.  At the en
 extended sweep) into ``results.parquet``, one row per run key, sorted by key, and the
 machine-dependent columns (:data:`TIMING_COLUMNS`) into ``timings.parquet``; then the
 parts are removed.  The results are then the same file however the runs were spread.
+A sweep that will run anything first moves results.parquet back among the parts
+(:func:`reopen`): a sweep stopped half-way leaves no whole-looking table.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ..errors import RunFailed
+from ..errors import Interrupted, RunFailed
 from ..outputs import TEMPORARY_GLOB, write_atomic
 from .worker import TIMING_KEYS
 
@@ -115,6 +117,8 @@ def _read(path: Path, columns: list[str] | None = None):
     _, pq = _pq()
     try:
         return pq.read_table(path, columns=columns)
+    except Interrupted:  # a stop signal while reading: the command's, not the file's
+        raise
     except OSError as exc:  # pyarrow's ArrowIOError and ArrowInvalid (a damaged file)
         raise RunFailed(f"cannot read {path}: {' '.join(str(exc).split())}") from None
     except Exception as exc:  # noqa: BLE001 - pyarrow raises its own kinds for bad data
@@ -132,6 +136,47 @@ def done_keys(out: Path) -> set[str]:
     for path in _stored(out):
         keys.update(_read(path, ["key"]).column("key").to_pylist())
     return keys
+
+
+def ran_keys(out: Path) -> set[str]:
+    """The keys of the rows DIR holds whose run produced metrics (a ``steps`` value):
+    the runs that wrote, or would have written, a series."""
+    keys: set[str] = set()
+    for path in _stored(out):
+        if "steps" not in _schema(path):  # no run of this file produced metrics
+            continue
+        table = _read(path, ["key", "steps"])
+        columns = (table.column("key").to_pylist(), table.column("steps").to_pylist())
+        for key, steps in zip(*columns, strict=True):
+            if steps is not None:
+                keys.add(key)
+    return keys
+
+
+def _schema(path: Path) -> list[str]:
+    _, pq = _pq()
+    try:
+        return list(pq.read_schema(path).names)
+    except Interrupted:
+        raise
+    except Exception as exc:  # noqa: BLE001 - pyarrow raises its own kinds for bad data
+        raise RunFailed(f"cannot read {path}: {' '.join(str(exc).split())}") from None
+
+
+def reopen(out: Path) -> None:
+    """Before a sweep runs anything into DIR: results.parquet back among the parts
+    (the record; the table is rebuilt whole at the end), so a sweep stopped half-way
+    leaves no complete-looking table that disagrees with spec.yaml."""
+    results = Path(out) / RESULTS
+    if not results.exists():
+        return
+    directory = Path(out) / PARTS
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        # the earliest name: any part written after it (a later run of a key) wins
+        os.replace(results, directory / f"part-{0:020d}-results.parquet")
+    except OSError as exc:
+        raise RunFailed(f"cannot move {results} into {directory}: {exc.strerror}") from None
 
 
 def _rows(path: Path) -> list[dict[str, Any]]:

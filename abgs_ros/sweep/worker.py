@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ..cliargs import DEFAULT_LAYOUT
-from ..errors import AbgsError, Interrupted
+from ..errors import AbgsError, Interrupted, RunFailed, io_error
 from ..exit_status import FAILED
 from .spec import digest
 
@@ -69,13 +69,16 @@ def execute(task: Task, base: dict | None = None) -> dict:
     start = time.perf_counter()
     if base is not None and task.base not in _BASES:
         install_base(base)
-    metrics, error, status = None, None, 0
+    metrics, error, status, io = None, None, 0, False
     try:
         metrics = _run(task)
     except Interrupted:
         raise  # the command's to report, not this run's
     except AbgsError as exc:
         error, status = _one_line(exc), exc.exit_status
+        io = isinstance(exc, RunFailed) and isinstance(exc.__context__, OSError)
+    except OSError as exc:  # a read or write no caller named: its path and cause
+        error, status, io = _one_line(io_error(exc)), FAILED, True
     except Exception as exc:  # noqa: BLE001 - any failure of one run is that run's row
         error, status = f"{type(exc).__name__}: {_one_line(exc)}", FAILED
     return {
@@ -84,6 +87,7 @@ def execute(task: Task, base: dict | None = None) -> dict:
         "metrics": metrics,
         "error": error,
         "exit_status": status,
+        "io_error": io,
         "run_time_s": time.perf_counter() - start,
         "worker": f"{socket.gethostname()}:{os.getpid()}",
     }
@@ -120,6 +124,7 @@ def failed_result(task: Task, error: str) -> dict:
         "metrics": None,
         "error": error,
         "exit_status": FAILED,
+        "io_error": False,
         "run_time_s": None,
         "worker": None,
     }
