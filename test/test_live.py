@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import socket
 import sys
 from pathlib import Path
@@ -260,6 +261,110 @@ def test_a_busy_port_is_one_line_and_status_1(tmp_path):
     assert len(lines) == 1 and "in use" in lines[0], done.stderr
     assert "Traceback" not in done.stderr
     assert not (tmp_path / "r" / "metrics.json").exists()
+
+
+def serving(port: int) -> bool:
+    """The live server is up (accepts a connection): the run waits for a viewer."""
+    with socket.socket() as s:
+        s.settimeout(1.0)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+WAIT_STOPS = [
+    ("inprocess", signal.SIGINT, 130),
+    ("inprocess", signal.SIGTERM, 143),
+    ("inprocess", signal.SIGHUP, 129),
+    ("graph", signal.SIGINT, 130),
+]
+
+
+@pytest.mark.parametrize(
+    "engine, sig, status", WAIT_STOPS, ids=[f"{e}-{s.name}" for e, s, _ in WAIT_STOPS]
+)
+def test_a_stop_signal_ends_the_wait_for_a_viewer(spawn, ros_domain, tmp_path, engine, sig, status):
+    """``--live-wait 120`` and nobody connects: a stop signal ends the run within
+    seconds, with its status and one line, and no bag (it used to wait out the 120 s
+    in-process and end on "no viewer subscribed", status 1; the graph's recorder was
+    killed waiting for its bag writer's helper, leaving a 0-byte .mcap that abgs run
+    said "holds the bag up to the interruption")."""
+    from test_signals import stop_and_check, wait_for
+
+    out, port = tmp_path / "run", free_port()
+    proc = spawn(
+        abgs(
+            "run", "--engine", engine, "--scenario", SCENARIO, "--mode", "abs", "--out", out,
+            "--live", f"127.0.0.1:{port}", "--live-wait", "120",
+        ),
+        env=ros_domain,
+    )  # fmt: skip
+    wait_for(lambda: serving(port) or proc.poll() is not None, 90, "the live server")
+    assert proc.poll() is None, proc.err()
+    lines = stop_and_check(proc, [sig], status, settle_s=8.0)
+    assert lines[-1].startswith(f"abgs: interrupted by {sig.name}"), lines
+    assert not any("error" in line for line in lines), lines
+    if engine == "graph":
+        assert lines[-1].endswith("no bag written"), lines
+    assert not (out / "metrics.json").exists() and not (out / "timeseries.csv").exists()
+    assert not any(out.glob("*.mcap")) and not (out / "metadata.yaml").exists()
+
+
+def test_a_watched_run_stops_without_waiting_for_its_viewer(spawn, tmp_path):
+    """A stop signal while a viewer watches (and would stay): the run ends within
+    seconds, not once the viewer left or ``--live-wait`` ran out (it used to wait the
+    120 s for the viewer to leave before it said "interrupted")."""
+    from test_signals import stop_and_check, wait_for
+
+    out, port = tmp_path / "run", free_port()
+    proc = spawn(
+        abgs(
+            "run", "--scenario", SCENARIO, "--mode", "abs", "--out", out,
+            "--live", f"127.0.0.1:{port}", "--live-wait", "120",
+        )
+    )  # fmt: skip
+    viewer = Viewer(port, {"/wheel_slip": 10**9})  # never has them all: never leaves
+    viewer.start()
+    wait_for(lambda: viewer.messages.get("/wheel_slip"), 90, "the viewer's first messages")
+    assert proc.poll() is None, proc.err()
+    lines = stop_and_check(proc, [signal.SIGINT], 130, settle_s=8.0)
+    assert lines[-1] == "abgs: interrupted by SIGINT", lines
+    assert not (out / "metrics.json").exists() and not (out / "timeseries.csv").exists()
+
+
+def test_the_live_helper_ends_quietly_when_its_parent_has_gone(tmp_path):
+    """The in-process live view's helper (io/bag_sink.py), its parent gone before the
+    answer to "open" (a stop signal while the helper starts): no traceback (it used to
+    print two BrokenPipeErrors, answering on the closed pipe, then again in the handler
+    of that failure), and it ends at once."""
+    import os
+    import pickle
+    import subprocess
+    from multiprocessing.connection import Connection
+
+    from abgs_ros.io.run_tee import ViewOptions
+
+    to_child_r, to_child_w = os.pipe()
+    from_child_r, from_child_w = os.pipe()
+    helper = subprocess.Popen(
+        python_cmd("-m", "abgs_ros.io.bag_sink", str(to_child_r), str(from_child_w)),
+        pass_fds=(to_child_r, from_child_w),
+        stdin=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO_ROOT,
+    )
+    os.close(to_child_r)
+    os.close(from_child_w)
+    os.close(from_child_r)  # the parent has gone: nobody reads the answers
+    view = ViewOptions(("127.0.0.1", free_port()), 0.0, None, background=True)
+    requests = Connection(to_child_w, readable=False)
+    requests.send_bytes(pickle.dumps(("open", None, False, view)))
+    try:
+        _, err = helper.communicate(timeout=60)
+    finally:
+        requests.close()
+        if helper.poll() is None:
+            helper.kill()
+    assert "Traceback" not in err and "Error" not in err, err
 
 
 def test_addresses_default_to_loopback():

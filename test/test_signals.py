@@ -379,3 +379,25 @@ def test_a_recorder_stopped_while_its_bag_opens_leaves_no_bag(spawn, ros_domain,
     assert "Traceback" not in recorder.err()
     assert out.is_dir() and not any(out.glob("*.mcap")), sorted(out.iterdir())
     assert not (out / "metadata.yaml").exists()
+
+
+@pytest.mark.parametrize("content", [b"", b"\x89MC"], ids=["empty", "shorter_than_the_magic"])
+def test_an_interrupted_run_keeps_no_bag_file_without_mcap_data(tmp_path, content):
+    """A recorder killed before its writer flushed anything leaves an .mcap of no MCAP
+    data (0 bytes, seen after a stop during --live-wait): it records nothing, so it goes
+    and abgs run says "no bag written" (it used to keep it as a bag it could not read,
+    which abgs report then refused as no MCAP file).  A file of data that cannot be read
+    as a bag is kept, for abgs report to say what it is."""
+    from abgs_ros.ros.tools.launcher import _keep_interrupted_bag
+
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    (empty / "empty_0.mcap").write_bytes(content)
+    assert _keep_interrupted_bag(empty) is False
+    assert not any(empty.glob("*.mcap"))
+
+    damaged = tmp_path / "damaged"
+    damaged.mkdir()
+    (damaged / "damaged_0.mcap").write_bytes(b"not the MCAP magic, but data" * 4)
+    assert _keep_interrupted_bag(damaged) is True
+    assert any(damaged.glob("*.mcap"))

@@ -77,7 +77,11 @@ class BagSink:
         self._closed = False
         self._view_wait_s = 0.0 if view is None else view.wait_s
         bag = None if directory is None else str(self.directory)
-        answer = self._call(("open", bag, overwrite, view))
+        try:
+            answer = self._call(("open", bag, overwrite, view))
+        except BaseException:  # a stop signal, a busy port: the helper goes now
+            self._abandon()
+            raise
         self.mcap_path = Path(answer.get("mcap_path", ""))
         self.metadata_path = Path(answer.get("metadata_path", ""))
 
@@ -164,10 +168,33 @@ class BagSink:
         return True
 
     def wait_for_viewer(self) -> None:
-        """Until the helper's live server has a viewer on every channel (see RunTee)."""
+        """Until the helper's live server has a viewer on every channel (see RunTee).
+        A stop signal ends the wait at once, the helper's too (it would otherwise wait
+        out ``--live-wait`` and answer the close only then)."""
+        from .. import shutdown
+        from ..errors import Interrupted
+
         self._post(("wait_viewer",))
-        if self._answer(self._view_wait_s + ANSWER_TIMEOUT_S) is None:
-            raise BagError(f"the bag writer process for {self.directory} did not answer")
+        deadline = time.monotonic() + self._view_wait_s + ANSWER_TIMEOUT_S
+        try:
+            while self._answer(min(max(deadline - time.monotonic(), 0.0), 0.1)) is None:
+                shutdown.check()  # a signal swallowed by a finaliser (the poll wakes for one)
+                if time.monotonic() > deadline:
+                    raise BagError(f"the bag writer process for {self.directory} did not answer")
+        except Interrupted:
+            self._stop_waiting()
+            raise
+
+    def _stop_waiting(self) -> None:
+        """Tell the helper to stop waiting for a viewer, and take its answer to the wait
+        (whatever it is: the stop signal is what this run ends with)."""
+        from .live import LiveError
+
+        try:
+            self._out.send_bytes(pickle.dumps(("stop_waiting",)))
+            self._answer(STOP_WAIT_S)
+        except (OSError, BagError, LiveError):
+            pass
 
     def send(self) -> None:
         """Hand the queued messages to the helper (and raise what it reported)."""
@@ -177,23 +204,40 @@ class BagSink:
             self._post(("write", batch))
 
     def close(self, custom_metadata: dict[str, Any] | None = None) -> None:
-        """Write what is queued, finish the bag (summary, metadata.yaml), end the helper."""
+        """Write what is queued, finish the bag (summary, metadata.yaml), end the helper.
+        After a stop signal its live server does not wait for its viewers to leave."""
+        from .. import shutdown
+
         if self._closed:
             return
         self._closed = True
+        linger_s = 0.0 if shutdown.received() is not None else None
         try:
             self.send()
-            self._call(("close", custom_metadata))
+            self._call(("close", custom_metadata, linger_s))
         finally:
-            self._out.close()
-            try:
-                self._proc.wait(timeout=10.0)
-            except subprocess.TimeoutExpired:
-                self._proc.kill()
-                self._proc.wait()
+            self._end(10.0)
+
+    def _abandon(self) -> None:
+        """The helper ended without a close (its open failed or was interrupted): its
+        pipes closed, it leaves at once (a bag it opened is ended as incomplete)."""
+        self._closed = True
+        self._in.close()  # its next answer meets a closed pipe: it ends quietly
+        self._end(2.0)
+
+    def _end(self, wait_s: float) -> None:
+        self._out.close()
+        try:
+            self._proc.wait(timeout=wait_s)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.wait()
+        if not self._in.closed:
             self._in.close()
 
 
+#: wall time to wait for the helper to stop waiting for a viewer [s] (it looks every 0.1 s)
+STOP_WAIT_S = 5.0
 #: how often the helper looks for requests [s]
 READ_EVERY_S = 0.005
 #: the pipe to the helper holds this much (Linux's default limit for a pipe's size)
@@ -237,9 +281,11 @@ def lowest_priority() -> None:
                 pass
 
 
-def _requests(requests: Connection):
+def _requests(requests: Connection, stop_waiting):
     """The recorder's requests as they come, read on a thread of their own: a helper
-    that is busy writing never leaves the pipe full, so the sender never waits."""
+    that is busy writing never leaves the pipe full, so the sender never waits.  A
+    "stop_waiting" request, and the recorder's end, set ``stop_waiting`` (an Event) at
+    once: the wait for a viewer, under way in the helper's loop, then ends."""
     import queue
     import threading
 
@@ -253,10 +299,14 @@ def _requests(requests: Connection):
                 while not requests.poll(0):
                     time.sleep(READ_EVERY_S)
                 request = pickle.loads(requests.recv_bytes())
+                if request[0] == "stop_waiting":
+                    stop_waiting.set()
+                    continue
                 if request[0] == "rows":  # its values follow as they are
                     request = (*request, requests.recv_bytes())
                 pending.put(request)
         except (EOFError, OSError):
+            stop_waiting.set()
             pending.put(None)
 
     threading.Thread(target=read, daemon=True).start()
@@ -291,13 +341,19 @@ def _open(request):
 
 def _serve(requests: Connection, answers: Connection) -> int:
     """The helper's loop: one BagWriter (or RunTee), driven by the recorder's requests."""
+    import threading
+
     writer = None
     names: list[str] = []
+    stop_waiting = threading.Event()
 
     def answer(payload: dict) -> None:
-        answers.send_bytes(pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL))
+        try:
+            answers.send_bytes(pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL))
+        except OSError:  # EPIPE: the recorder has gone (a stop signal), nobody to tell
+            raise _RecorderGone from None
 
-    for request in _requests(requests):
+    for request in _requests(requests, stop_waiting):
         kind = request[0]
         try:
             if kind == "open":
@@ -327,29 +383,51 @@ def _serve(requests: Connection, answers: Connection) -> int:
                     for topic, payload in step_messages(k, row, period_ns):
                         writer.write(topic, payload, k * period_ns)
             elif kind == "wait_viewer":
-                writer.wait_for_viewer()
-                answer({})
+                ready = writer.wait_for_viewer(stop_waiting.is_set)
+                answer({} if ready else {"stopped_waiting": True})
             elif kind == "close":
-                writer.close(request[1])
+                _close(writer, request[1], request[2])
                 answer({})
                 _close_graph(0)
                 return 0
+        except _RecorderGone:
+            break
         except OSError as exc:
-            answer({"errno": exc.errno, "strerror": exc.strerror, "filename": exc.filename})
+            try:
+                answer({"errno": exc.errno, "strerror": exc.strerror, "filename": exc.filename})
+            except _RecorderGone:
+                pass
             return 1
         except Exception as exc:  # noqa: BLE001 - reported to the recorder, in one line
             from .live import LiveError
 
-            if isinstance(exc, LiveError):
-                answer({"live_error": str(exc)})
-            else:
-                answer({"error": f"{type(exc).__name__}: {exc}"})
+            try:
+                if isinstance(exc, LiveError):
+                    answer({"live_error": str(exc)})
+                else:
+                    answer({"error": f"{type(exc).__name__}: {exc}"})
+            except _RecorderGone:
+                pass
             return 1
-    # the recorder left without closing: a bag that says so
+    # the recorder left without closing: a bag that says so (and no viewer waited for)
     if writer is not None:
-        writer.close({"abgs_status": "incomplete"})
+        _close(writer, {"abgs_status": "incomplete"}, 0.0)
     _close_graph(1)
     return 1
+
+
+class _RecorderGone(Exception):
+    """The recorder closed its end of the answers' pipe: it has gone."""
+
+
+def _close(writer, metadata: dict | None, linger_s: float | None) -> None:
+    """A BagWriter closed, or a RunTee with its live server's linger (None: its own)."""
+    from .run_tee import RunTee
+
+    if isinstance(writer, RunTee):
+        writer.close(metadata, linger_s)
+    else:
+        writer.close(metadata)
 
 
 def _rows(values: bytes, count: int, by_column: bool) -> list[list[float]]:

@@ -168,10 +168,17 @@ class LiveServer:
         with self._subs.changed:
             return any(self._subs.by_client.values())
 
-    def wait_for_viewer(self, timeout_s: float) -> None:
-        """Until a viewer subscribed to every channel; LiveError after ``timeout_s``."""
+    def wait_for_viewer(self, timeout_s: float, stop: Callable[[], bool] | None = None) -> bool:
+        """Until a viewer subscribed to every channel (True); LiveError after
+        ``timeout_s``; False as soon as ``stop()`` says so (the bag writer's helper: its
+        recorder was told to stop, or has gone).  A stop signal ends the wait here too."""
+        from .. import shutdown
+
         deadline = time.monotonic() + timeout_s
         while not self.viewer_ready():
+            shutdown.check()
+            if stop is not None and stop():
+                return False
             left = deadline - time.monotonic()
             if left <= 0:
                 raise LiveError(
@@ -180,6 +187,7 @@ class LiveServer:
                 )
             with self._subs.changed:
                 self._subs.changed.wait(min(left, 0.1))
+        return True
 
     def close(self, linger_s: float = LINGER_S) -> None:
         """Close the connections and the port once every viewer has left, or after

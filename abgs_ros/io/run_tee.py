@@ -101,29 +101,39 @@ class RunTee:
         every_ns = self.markers.every_ns if self.markers is not None else 0
         return max(1, every_ns // period_ns) if every_ns % period_ns == 0 else 0
 
-    def wait_for_viewer(self) -> None:
-        """With ``--live-wait``: until a viewer subscribed to every channel (LiveError)."""
+    def wait_for_viewer(self, stop=None) -> bool:
+        """With ``--live-wait``: until a viewer subscribed to every channel (LiveError);
+        False if ``stop()`` ended the wait first (io/live.py)."""
         if self.live is not None and self.options.wait_s > 0:
             self.live.serve()
-            self.live.wait_for_viewer(self.options.wait_s)
+            return self.live.wait_for_viewer(self.options.wait_s, stop)
+        return True
 
-    def close(self, custom_metadata: dict | None = None) -> None:
-        """Close the bag, then the live server (once its viewers left)."""
+    def close(self, custom_metadata: dict | None = None, linger_s: float | None = None) -> None:
+        """Close the bag, then the live server (once its viewers left: see close_live)."""
         try:
             if self.writer is not None:
                 self.writer.close(custom_metadata)
         finally:
-            self.close_live()
+            self.close_live(linger_s)
 
-    def close_live(self) -> None:
-        """The live server closed once its viewers left (at most ``wait_s``, or its
-        default linger: io/live.py); the markers' node stops publishing (it is destroyed
-        at the process's end, ros/nodes/marker_publisher.py close_all)."""
+    def close_live(self, linger_s: float | None = None) -> None:
+        """The live server closed once its viewers left (at most ``linger_s``; None: at
+        most ``wait_s``, or its default linger, io/live.py, and not at all once a stop
+        signal came: a stopped run stops within seconds, whoever watches it); the
+        markers' node stops publishing (it is destroyed at the process's end,
+        ros/nodes/marker_publisher.py close_all)."""
+        from .. import shutdown
+
         if self.graph_markers is not None:
             self.graph_markers.close()
             self.graph_markers = None
         if self.live is not None:
-            if self.options.wait_s > 0:
-                self.live.close(self.options.wait_s)
+            if linger_s is None and shutdown.received() is not None:
+                linger_s = 0.0
+            if linger_s is None and self.options.wait_s > 0:
+                linger_s = self.options.wait_s
+            if linger_s is not None:
+                self.live.close(linger_s)
             else:
                 self.live.close()

@@ -286,20 +286,33 @@ def watching(live: tuple[str, int] | None, live_wait_s: float, pace: float) -> d
 def _keep_interrupted_bag(out: Path) -> bool:
     """Whether an interrupted run's directory holds a bag of at least one step; a bag of
     none (a signal between the recorder's start and step 0) is no record of anything,
-    and a reader would call it damaged: it goes (its nodes are stopped by now).  A bag
-    that cannot be read is kept: ``abgs report`` says what is wrong with it."""
+    and a reader would call it damaged: it goes (its nodes are stopped by now).  So does
+    a file that holds no MCAP data at all (empty, or shorter than MCAP's magic: a
+    recorder killed before its writer flushed anything).  A bag that cannot be read
+    otherwise is kept: ``abgs report`` says what is wrong with it."""
     from ...io.bag import BagError, BagReader
+    from ...io.mcap_records import MAGIC
 
-    if not any(out.glob("*.mcap")):
+    files = list(out.glob("*.mcap"))
+    if not files:
         return False
     try:
         steps = BagReader(out).message_counts().get(CLOCK_TOPIC.name, 0)
     except (BagError, OSError):
-        return True
+        if not all(_size(f) < len(MAGIC) for f in files):
+            return True
+        steps = 0
     if steps:
         return True
     remove_bag(out)
     return False
+
+
+def _size(path: Path) -> int:
+    try:
+        return path.stat().st_size
+    except OSError:
+        return 0
 
 
 def run_graph(
