@@ -23,7 +23,15 @@ NAME_MAX = 255  # bytes of one path component on Linux file systems
 TEMPORARY_GLOB = ".*.tmp-*"
 
 #: the files a run of either engine leaves in its directory (and its bag's *.mcap)
-RUN_OUTPUTS = ("metrics.json", "metadata.yaml", "parameters.yaml", "timeseries.csv")
+#: a run's files; report/report.md is ``abgs report``'s by default, and says the figures
+#: beside it are whole: an earlier run's must not stand for this run's
+RUN_OUTPUTS = (
+    "metrics.json",
+    "metadata.yaml",
+    "parameters.yaml",
+    "timeseries.csv",
+    "report/report.md",
+)
 
 
 def clear_run_outputs(directory: Path) -> None:

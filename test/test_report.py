@@ -2,9 +2,11 @@
 metrics.json's."""
 
 import json
+import signal
 import struct
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -219,3 +221,60 @@ def test_metrics_of_another_run_or_edited_are_refused(tmp_path, run_dir, capsys)
 
     # the untouched copy reports, exit 0: the check recomputes, it does not guess
     assert report.main([str(_copy_run(run_dir, tmp_path / "same"))]) == 0
+
+
+def test_a_report_given_another_configuration_still_checks_metrics_json(tmp_path, run_dir, capsys):
+    """--set on the report changes the figures' configuration, not what metrics.json is
+    checked with: the run's parameters.yaml has the run's digest."""
+    edited = _copy_run(run_dir, tmp_path / "edited")
+    metrics = json.loads((edited / "metrics.json").read_text())
+    metrics["stopping_distance_m"] += 0.01
+    (edited / "metrics.json").write_text(json.dumps(metrics))
+    assert report.main([str(edited), "--set", "slip.target_slip=0.12"]) == 1
+    assert "stopping_distance_m" in _one_line_error(capsys)
+
+
+def test_the_mode_of_metrics_json_is_the_runs(tmp_path, run_dir, capsys):
+    """straight_dry gives the same series in abs and integrated (nothing to steer): only
+    parameters.yaml tells another run's metrics.json apart."""
+    other = tmp_path / "abs"
+    assert abgs(["run", "--scenario", "straight_dry", "--mode", "abs", "--out", str(other)]) == 0
+    capsys.readouterr()
+    mixed = _copy_run(run_dir, tmp_path / "mixed")  # integrated
+    (mixed / "metrics.json").write_bytes((other / "metrics.json").read_bytes())
+    assert report.main([str(mixed)]) == 1
+    assert "mode 'abs'" in _one_line_error(capsys)
+
+
+def test_a_new_run_removes_the_report_of_the_last(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert abgs(["run", "--scenario", "straight_dry", "--mode", "none", "--out", str(out)]) == 0
+    assert abgs(["report", str(out)]) == 0
+    assert (out / "report" / "report.md").is_file()
+    assert abgs(["run", "--scenario", "straight_dry", "--mode", "abs", "--out", str(out)]) == 0
+    assert not (out / "report" / "report.md").exists()
+
+
+@pytest.mark.parametrize("after_s", [1.0, 2.0, 3.5])
+def test_a_stop_signal_during_a_report_is_exit_130_and_no_report(tmp_path, run_dir, after_s):
+    """Wherever SIGINT lands (reading, checking, drawing), exit 130 in one line and no
+    report.md; it was exit 1 blaming metrics.json, or exit 0 with the report whole."""
+    out = tmp_path / "report"
+    out.mkdir()
+    (out / "report.md").write_text("an earlier report\n")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "abgs_ros.cli", "report", str(run_dir), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(after_s)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    if proc.returncode == 0:  # the report was done before the signal came
+        assert (out / "report.md").read_text() != "an earlier report\n"
+        return
+    assert proc.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "interrupted" in lines[0], err
+    assert not (out / "report.md").exists()

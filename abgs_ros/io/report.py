@@ -57,7 +57,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..errors import AbgsError, io_error
+from .. import shutdown
+from ..errors import AbgsError, Interrupted, io_error
 from ..exit_status import FAILED
 from ..model.params import parse_override
 from .report_doc import (
@@ -162,7 +163,32 @@ def _warning(target: Path, damage, out: Path) -> str:
     )
 
 
+def _write_failure(exc: OSError, out: Path | None) -> str:
+    """The one line of a failed write: its path (the report's directory when the
+    error names none) and its cause."""
+    if exc.filename is None and out is not None:
+        exc.filename = str(out)
+        return str(io_error(exc, "write the report in"))
+    return str(io_error(exc, "write the report"))
+
+
+def _stop_point(before: int | None):
+    """A check that raises Interrupted once a stop signal has come: a library that
+    catches every Exception (figure drawing, font caches) may swallow the one the
+    handler raised, and the report must then not go on to a whole-looking report.md.
+    ``before``: a signal already noted when the report began (not this report's)."""
+
+    def check() -> None:
+        shutdown.check()
+        signum = shutdown.received()
+        if signum is not None and before is None:
+            raise Interrupted(signum)
+
+    return check
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    out = None
     try:
         args = build_parser().parse_args(list(argv) if argv is not None else None)
         target = Path(args.run_dir)
@@ -170,11 +196,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         out = Path(args.out) if args.out else run_dir / "report"
         overrides = dict(parse_override(s) for s in (args.set or []))
         files = [Path(f) for f in args.params_file] if args.params_file else None
+        # an earlier report.md says figures are whole: none until the new one is
+        (out / "report.md").unlink(missing_ok=True)
         config, config_source = run_config(run_dir, files, overrides)
         run, source, damage = load(target, config)
         run.config_source = config_source
         print(f"abgs report: {run.label} from {target} ({source}, {len(run.t)} steps)")
-        written = write_report(run, source, target, out, damage=damage)
+        stop_point = _stop_point(shutdown.received())
+        stop_point()
+        written = write_report(run, source, target, out, damage=damage, check=stop_point)
+        stop_point()
         print(f"wrote {out}/report.md and {len(written) - 1} figures")
         if damage is not None and damage.damaged:
             sys.stdout.flush()
@@ -185,7 +216,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"abgs: error: {exc}", file=sys.stderr)
         return exc.exit_status
     except OSError as exc:
-        print(f"abgs: error: {io_error(exc, 'write the report')}", file=sys.stderr)
+        print(f"abgs: error: {_write_failure(exc, out)}", file=sys.stderr)
         return FAILED
     except RuntimeError as exc:
         print(f"abgs: error: {exc}", file=sys.stderr)

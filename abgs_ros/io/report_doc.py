@@ -206,7 +206,9 @@ def _damage_lines(run, damage) -> list[str]:
     return lines + [""]
 
 
-def write_report(run, source: str, run_dir: Path, out: Path, say=print, damage=None) -> list[Path]:
+def write_report(
+    run, source: str, run_dir: Path, out: Path, say=print, damage=None, check=None
+) -> list[Path]:
     """Write the figures and report.md of ``run`` into ``out``; returns the paths written.
 
     ``damage``: the :class:`~abgs_ros.io.bag_series.BagSeries` the run was read from;
@@ -221,6 +223,8 @@ def write_report(run, source: str, run_dir: Path, out: Path, say=print, damage=N
         + _summary_lines(run.metrics)
         + _metrics_lines(run)
     )
+    if check is not None:  # a stop signal during the figures: no report.md
+        check()
     _atomic_write(report, "\n".join(lines) + "\n")  # last: its presence means the rest is there
     written.append(report)
     return written

@@ -169,22 +169,49 @@ def _same(stated, computed) -> bool:
     return stated == computed
 
 
-def metrics_mismatch(metrics: dict, config, series, source: str) -> str | None:
-    """Where metrics.json disagrees with the metrics of the series it sits beside, or
-    None: two runs' files in one directory, or a file edited by hand, must not be
-    reported as one run.  Checked when the configuration is the run's (its
-    parameters_sha256); the metrics are recomputed from the series as the run did."""
+def _run_config(run_dir: Path, metrics: dict, config):
+    """The configuration the run was made with: ``config`` when it is (its digest is
+    metrics.json's), else the run's own parameters.yaml when that one is; else None."""
+    sha = metrics.get("parameters_sha256")
+    if sha == config.sha256():
+        return config
+    saved = run_dir / "parameters.yaml"
+    if saved.is_file():
+        own, _ = run_config(run_dir, None, {})
+        if own.sha256() == sha:
+            return own
+    return None
+
+
+def metrics_mismatch(run_dir: Path, metrics: dict, config, series, source: str) -> str | None:
+    """Where metrics.json disagrees with the run it sits beside, or None: two runs' files
+    in one directory, or a file edited by hand, must not be reported as one run.  The
+    scenario and mode are checked against the run's parameters.yaml; the metrics are
+    recomputed from the series with the run's configuration (the report's own, or the
+    run's parameters.yaml when that one has metrics.json's digest: a report's --set
+    does not switch the check off).  No configuration of that digest: not checked
+    (the report says the configuration is not the run's)."""
+    from ..errors import Interrupted
+    from ..model.params import read_parameter_file
     from ..sim.metrics import compute_metrics
 
-    if metrics.get("parameters_sha256") != config.sha256():
-        return None  # another configuration: the report says so (report_doc), not this
     scenario, mode = str(metrics["scenario"]), str(metrics.get("mode", "?"))
-    if scenario not in config.scenarios:
+    saved = run_dir / "parameters.yaml"
+    if saved.is_file():
+        flat = read_parameter_file(saved)
+        for key, stated in (("run.scenario", scenario), ("run.mode", mode)):
+            if key in flat and str(flat[key]) != stated:
+                return f"metrics.json names {key[4:]} {stated!r}, parameters.yaml {flat[key]!r}"
+    own = _run_config(run_dir, metrics, config)
+    if own is None:
+        return None
+    if scenario not in own.scenarios:
         return f"metrics.json names scenario {scenario!r}, which the configuration lacks"
     try:
-        computed = compute_metrics(
-            config, scenario, mode, str(metrics.get("engine", "?")), series, 0.0
-        )
+        engine = str(metrics.get("engine", "?"))
+        computed = compute_metrics(own, scenario, mode, engine, series, 0.0)
+    except Interrupted:  # a stop signal while computing: the command's, not the file's
+        raise
     except Exception as exc:  # noqa: BLE001 - a series of another scenario may not compute
         return f"metrics.json's {scenario} / {mode} cannot be computed from {source} ({exc})"
     for key, value in computed.items():
@@ -203,7 +230,7 @@ def load(target: Path, config, label: str | None = None):
         series, source = load_series(run_dir, config)
         if len(series) < 2:
             raise ReportError(f"{run_dir}: the time series has {len(series)} rows; nothing to plot")
-        problem = metrics_mismatch(metrics, config, series, source)
+        problem = metrics_mismatch(run_dir, metrics, config, series, source)
         if problem:
             raise RunFailed(
                 f"{run_dir}: {problem}: metrics.json is not of this run (two runs' files "
@@ -219,7 +246,7 @@ def load(target: Path, config, label: str | None = None):
     if len(read.series) < 2:
         raise ReportError(f"{target}: the time series has {len(read.series)} rows; nothing to plot")
     if metrics is not None and not read.damaged:
-        problem = metrics_mismatch(metrics, config, read.series, "the bag")
+        problem = metrics_mismatch(run_dir, metrics, config, read.series, "the bag")
         if problem:  # reported like a damaged bag: the bag's own numbers, exit status 1
             read.problems.append(problem)
     if read.damaged or metrics is None:
