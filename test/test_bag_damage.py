@@ -300,7 +300,8 @@ def test_nothing_readable_writes_no_report(whole, tmp_path, capsys):
     (out / "report.md").write_text("# an old report of another run\n")
     code, err, text = report(bag, out, capsys)
     assert code == 1 and len(err) == 1 and err[0].startswith("abgs: error: ")
-    assert "read 0 of" in err[0] and text == "# an old report of another run\n"
+    # nothing new written, and the old report.md gone: it must not stand for this bag
+    assert "read 0 of" in err[0] and text == "" and not (out / "report.md").exists()
 
 
 def test_subprocess_one_line_no_traceback(whole, tmp_path):

@@ -26,7 +26,9 @@ says), a message whose stamp is not its step's, and counts in the file's summary
   lists every problem;
 * one line ``abgs: warning: ...`` goes to stderr and the exit status is 1, so that
   scripts notice; the partial report is still written, marked as above;
-* with fewer than two readable steps nothing is written: ``abgs: error: ...``, status 1.
+* with fewer than two readable steps nothing is written (an earlier report.md in the
+  output directory is removed first, as for every report): ``abgs: error: ...``,
+  status 1.
 
 metrics.json must be of the series beside it: :func:`~.report_load.metrics_mismatch`
 recomputes the metrics from the series (when the configuration is the run's) and
