@@ -14,7 +14,7 @@ import json
 import math
 from pathlib import Path
 
-from ..errors import BadInput, RunFailed, io_error
+from ..errors import BadInput, Interrupted, RunFailed, io_error
 from ..model.params import load_config
 
 
@@ -191,7 +191,6 @@ def metrics_mismatch(run_dir: Path, metrics: dict, config, series, source: str) 
     run's parameters.yaml when that one has metrics.json's digest: a report's --set
     does not switch the check off).  No configuration of that digest: not checked
     (the report says the configuration is not the run's)."""
-    from ..errors import Interrupted
     from ..model.params import read_parameter_file
     from ..sim.metrics import compute_metrics
 

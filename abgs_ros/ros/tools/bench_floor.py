@@ -49,7 +49,8 @@ def measure_floor(steps: int = 3000, warmup: int = 300, domain_id: int | None = 
     }
     try:
         qos = c.lockstep_qos()
-        publish, readers, recorder = [], [], []
+        publish, recorder = [], []
+        readers: dict[str, list] = {}  # topic -> its consumers' (handle, class)
         for topic in c.STEP_TOPICS:
             cls = c.message_class(topic.type_name)
             pub = nodes[topic.publisher].create_publisher(cls, topic.name, qos)
@@ -62,17 +63,14 @@ def measure_floor(steps: int = 3000, warmup: int = 300, domain_id: int | None = 
                 topic = c.BY_NAME[i.topic]
                 cls = c.message_class(topic.type_name)
                 sub = nodes[stage.node].create_subscription(cls, topic.name, _noop, qos, raw=True)
-                readers.append((sub.handle, cls, topic.name))
+                readers.setdefault(topic.name, []).append((sub.handle, cls))
         _wait_matched(nodes)
-        by_topic: dict[str, list] = {}
-        for handle, cls, name in readers:
-            by_topic.setdefault(name, []).append((handle, cls))
         times = []
         for k in range(warmup + steps):
             start = time.perf_counter()
             for send, data, name in publish:
                 send(data)
-                for handle, cls in by_topic.get(name, ()):
+                for handle, cls in readers.get(name, ()):
                     if take(handle, cls, True) is None:
                         raise RuntimeError(f"transport floor: {name} not delivered in publish()")
             if k % STEPS_PER_BATCH == STEPS_PER_BATCH - 1:
@@ -86,7 +84,7 @@ def measure_floor(steps: int = 3000, warmup: int = 300, domain_id: int | None = 
             "step_us": 1e6 * statistics.median(times),
             "p90_us": 1e6 * times[int(0.9 * (len(times) - 1))],
             "publishes_per_step": len(publish),
-            "takes_per_step": len(readers) + len(recorder),
+            "takes_per_step": sum(map(len, readers.values())) + len(recorder),
             "steps": steps,
         }
     finally:
