@@ -226,6 +226,40 @@ def test_nodes_started_by_hand_adopt_the_plants_parameters(spawn, ros_domain, tm
     assert "timeseries.csv" not in (report / "report.md").read_text()
 
 
+def test_a_plant_started_twice_by_hand_refuses_the_second_and_keeps_the_first(
+    spawn, ros_domain, tmp_path
+):
+    """A plant waits for its controllers; a user starts a second plant in its
+    namespace.  The second refuses, naming the node; the first keeps waiting (it used
+    to see the twin and quit, leaving the newcomer to carry on), and its run, once the
+    other nodes come, gives its solo numbers.  The second's discovery settle is made
+    longer than the slowest discovery seen here (2.5 s), inside the first's grace."""
+    first = node(spawn, ros_domain, "plant", "run.scenario:=straight_dry", "run.mode:=abs")
+    wait_for_node("/plant", ros_domain)
+    second = spawn(
+        python_cmd("-m", MODULES["plant"], "--ros-args", "-p", "run.scenario:=straight_wet"),
+        env=dict(ros_domain, ABGS_DISCOVERY_SETTLE_S="2.5"),
+    )
+    status, _, err = finish(second, 60)
+    assert status == 1, err
+    assert "another node /plant is running in namespace /" in err.strip().splitlines()[-1], err
+    time.sleep(1.0)  # the first would have quit by now
+    assert first.poll() is None, first.err()
+    out = tmp_path / "first"
+    others = [
+        node(spawn, ros_domain, "recorder", f"recorder.output_dir:={out}"),
+        node(spawn, ros_domain, "slip_controller"),
+        node(spawn, ros_domain, "steering_controller"),
+    ]
+    assert finish(first)[0] == 0, first.err()
+    for proc in others:
+        assert finish(proc, 60)[0] == 0, proc.err()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["scenario"] == "straight_dry" and metrics["mode"] == "abs"
+    assert physics(metrics) == physics(reference("straight_dry", "abs"))
+    assert set(per_step_counts(metrics).values()) == {metrics["steps"]}
+
+
 @pytest.mark.parametrize(
     "who, given, key",
     [

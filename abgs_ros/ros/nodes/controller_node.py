@@ -20,8 +20,8 @@ from ...sim.schedule import Stepper
 from ..transport import contract as c
 from ..transport.handshake import (
     Membership,
+    TwinWatch,
     check_inputs,
-    check_no_twin,
     check_outputs_alone,
 )
 from ..transport.lockstep import (
@@ -49,6 +49,7 @@ class ControllerLoop:
         startup_timeout_s: float = 60.0,
     ):
         self.node = node
+        self.twins = TwinWatch(node)
         self.membership = membership
         self.stepper = stepper
         stage = stepper.stage
@@ -84,7 +85,7 @@ class ControllerLoop:
         """Every output and input matched its peers (RunFailed when the run is off, or
         when a node of another graph turned up here)."""
         self.membership.check()
-        check_no_twin(self.node)
+        self.twins.check()
         check_outputs_alone(self.node, self.pubs)
         return publishers_matched(self.pubs, self._expected) and subscriptions_matched(
             self.inbox, self.required + self.delayed

@@ -27,9 +27,9 @@ from ..transport import contract as c
 from ..transport.handshake import (
     DISCOVERY_SETTLE_S,
     RunOffer,
+    TwinWatch,
     check_alone,
     check_inputs,
-    check_no_twin,
     check_outputs_alone,
     json_string,
 )
@@ -95,6 +95,7 @@ class Plant:
 
     def __init__(self, node, settle_s: float = DISCOVERY_SETTLE_S, recorder_beside: bool = False):
         self.node = node
+        self.twins = TwinWatch(node)
         declared = declare_config(node, EXTRA_PARAMETERS)
         self.config, run = declared.config, declared.run
         self.scenario, self.mode = run["run.scenario"], run["run.mode"]
@@ -192,7 +193,7 @@ class Plant:
         """Every awaited peer answered ready and every topic matched (RunFailed on a
         refusal or a second plant)."""
         self.open()
-        check_no_twin(self.node)
+        self.twins.check()
         check_outputs_alone(self.node, self.pubs)  # a second plant that started late
         return (
             self.wait_for <= self.offer.answers()

@@ -26,9 +26,9 @@ from ...outputs import DirectoryLock, claim_run_directory, remove_bag, write_tex
 from ..transport import contract as c
 from ..transport.handshake import (
     DISCOVERY_SETTLE_S,
+    TwinWatch,
     check_alone,
     check_inputs,
-    check_no_twin,
     join_run,
 )
 from ..transport.lockstep import Inbox, subscriptions_matched, wait_until
@@ -75,6 +75,7 @@ class Recorder:
 
     def __init__(self, node, settle_s: float = DISCOVERY_SETTLE_S, offload: bool = False):
         self.node = node
+        self.twins = TwinWatch(node)
         declared = declare_config(node, EXTRA_PARAMETERS)
         run = declared.run
         out = run["recorder.output_dir"]
@@ -262,7 +263,7 @@ class Recorder:
 
     def matched(self) -> bool:
         self.membership.check()
-        check_no_twin(self.node)
+        self.twins.check()
         return subscriptions_matched(self.inbox, self._names)
 
     def begin(self) -> None:

@@ -85,18 +85,55 @@ def check_alone(node, outputs, settle_s: float = DISCOVERY_SETTLE_S) -> None:
             )
 
 
-def check_no_twin(node) -> None:
-    """RunFailed when another node of this node's name runs in its namespace (checked
-    again and again until step 0: discovery of a node started elsewhere may take
-    longer than one look)."""
+#: how long a node that already passed its start-up check (check_alone) tolerates a
+#: node of its own name before it gives up its run: a newcomer sees it within its own
+#: discovery settle and refuses, so the node that was there first keeps its run
+TWIN_GRACE_S = float(os.environ.get("ABGS_TWIN_GRACE_S", str(max(5.0, 4 * DISCOVERY_SETTLE_S))))
+
+
+def _twin_error(node) -> RunFailed:
+    return RunFailed(
+        f"another node {node.get_fully_qualified_name()} is running in "
+        f"{where(node)}: stop it, or start this graph in another namespace "
+        "(--ros-args -r __ns:=/name) or domain"
+    )
+
+
+def _has_twin(node) -> bool:
     me = (node.get_name(), node.get_namespace())
-    twins = sum(1 for entry in node.get_node_names_and_namespaces() if tuple(entry) == me) - 1
-    if twins > 0:
-        raise RunFailed(
-            f"another node {node.get_fully_qualified_name()} is running in "
-            f"{where(node)}: stop it, or start this graph in another namespace "
-            "(--ros-args -r __ns:=/name) or domain"
-        )
+    return sum(1 for entry in node.get_node_names_and_namespaces() if tuple(entry) == me) > 1
+
+
+def check_no_twin(node) -> None:
+    """RunFailed when another node of this node's name runs in its namespace: a node
+    that is starting refuses at once."""
+    if _has_twin(node):
+        raise _twin_error(node)
+
+
+class TwinWatch:
+    """A node of this node's name, seen while this one waits for step 0 (checked again
+    and again: discovery of a node started elsewhere may take longer than one look).
+
+    The node that was there first keeps its run: a twin that stays longer than
+    ``grace_s`` (it did not see this one and refuse) makes this one give up too, since
+    two graphs in one namespace must never step.  A twin with publishers on this graph's
+    topics is caught at once by the publisher counts, whatever the grace."""
+
+    def __init__(self, node, grace_s: float | None = None):
+        self.node = node
+        self.grace_s = TWIN_GRACE_S if grace_s is None else grace_s
+        self._since: float | None = None
+
+    def check(self) -> None:
+        if not _has_twin(self.node):
+            self._since = None
+            return
+        now = time.monotonic()
+        if self._since is None:
+            self._since = now
+        if now - self._since >= self.grace_s:
+            raise _twin_error(self.node)
 
 
 def check_outputs_alone(node, publishers: dict) -> None:
