@@ -82,6 +82,25 @@ def node_env(domain_id: int, base=None) -> dict:
     return env
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _temporary_files_under_basetemp(tmp_path_factory):
+    """Whatever the code under test and its children put in the temporary directory
+    (a failed graph run keeps its nodes' logs there, naming them) goes under pytest's
+    basetemp, which pytest prunes, not into /tmp for good."""
+
+    temporary = tmp_path_factory.getbasetemp() / "tmp"
+    temporary.mkdir(exist_ok=True)
+    before = os.environ.get("TMPDIR")
+    os.environ["TMPDIR"] = str(temporary)
+    tempfile.tempdir = None  # tempfile read TMPDIR once, at its first use
+    yield
+    if before is None:
+        os.environ.pop("TMPDIR", None)
+    else:
+        os.environ["TMPDIR"] = before
+    tempfile.tempdir = None
+
+
 @pytest.fixture
 def ros_domain(monkeypatch):
     """Env dict for subprocesses on a ROS domain of this test; os.environ set too."""

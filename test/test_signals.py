@@ -90,9 +90,11 @@ GRAPH_CASES = [(layout, *case) for case in STOP_CASES for layout in ("composed",
 )
 def test_graph_run_stops_cleanly(spawn, ros_domain, tmp_path, layout, name, signals, status):
     out = tmp_path / "run"
+    temporary = tmp_path / "tmp"  # where the launcher keeps its nodes' logs while they run
+    temporary.mkdir()
     proc = spawn(
         python_cmd(*ABGS, *LONG_GRAPH_RUN, "--layout", layout, "--out", out),
-        env=ros_domain,
+        env=dict(ros_domain, TMPDIR=str(temporary)),
     )
     # the run is under way once the bag holds a few seconds of steps
     wait_for(
@@ -102,6 +104,7 @@ def test_graph_run_stops_cleanly(spawn, ros_domain, tmp_path, layout, name, sign
     lines = stop_and_check(proc, signals, status)
     assert len(lines) == 1 and lines[0].startswith(f"abgs: interrupted by {signals[0].name}")
     assert not (out / "metrics.json").exists()
+    assert not list(temporary.iterdir())  # a stopped run is no failure to look into
     counts = BagReader(out).message_counts()  # closed by the recorder: readable, no damage
     assert counts["/clock"] > 200
     assert not BagReader(out).problems

@@ -376,6 +376,7 @@ def run_graph(
         shutdown.ignore_further()
         stop_all(list(procs.values()))
         (out / "metrics.json").unlink(missing_ok=True)
+        shutil.rmtree(logs, ignore_errors=True)  # stopped, not failed: nothing to look into
         kept = _keep_interrupted_bag(out)
         raise Interrupted(
             exc.signum,
@@ -383,10 +384,12 @@ def run_graph(
             if kept
             else "no bag written",
         ) from None
-    except BaseException:
+    except BaseException as exc:
         # a run that failed, whatever its nodes wrote, leaves no complete-looking directory
         stop_all(list(procs.values()))
         (out / "metrics.json").unlink(missing_ok=True)
+        if str(logs) not in str(exc):
+            shutil.rmtree(logs, ignore_errors=True)  # kept only where the error names them
         raise
     finally:
         stop_all(list(procs.values()))
@@ -407,6 +410,7 @@ def _finish(out: Path, logs: Path, processes, layout: str) -> dict:
         write_text_atomic(metrics_path, json.dumps(metrics, indent=2) + "\n")
     except RunFailed:
         metrics_path.unlink(missing_ok=True)  # still the last file: without it, no run
+        shutil.rmtree(logs, ignore_errors=True)  # the error names the full disk, not them
         raise
     shutil.rmtree(logs, ignore_errors=True)  # kept only when the run failed (named in the error)
     return metrics
