@@ -371,6 +371,31 @@ FORWARDED = {
 }
 
 
+def _failure(exc: BaseException) -> int:
+    """Say ``exc`` in one line; its exit status.  An error of no kind the commands
+    report is a bug: raised, with its traceback."""
+    if isinstance(exc, Interrupted):
+        shutdown.ignore_further()
+        print(f"abgs: {exc}", file=sys.stderr)
+        return exc.exit_status
+    if isinstance(exc, AbgsError):  # BadInput 2, RunFailed 1
+        print(f"abgs: error: {exc}", file=sys.stderr)
+        return exc.exit_status
+    if isinstance(exc, KeyboardInterrupt):
+        print("abgs: interrupted", file=sys.stderr)
+        return INTERRUPTED
+    if isinstance(exc, ModuleNotFoundError):
+        print(f"abgs: error: {exc.name} is not available ({exc})", file=sys.stderr)
+        return FAILED
+    if isinstance(exc, RuntimeError):
+        print(f"abgs: error: {exc}", file=sys.stderr)
+        return FAILED
+    if isinstance(exc, OSError):  # a read or write no command caught: name the path
+        print(f"abgs: error: {io_error(exc)}", file=sys.stderr)
+        return FAILED
+    raise exc
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     shutdown.install("abgs", defer=True)  # a signal while parsing is raised below
@@ -382,25 +407,8 @@ def main(argv: list[str] | None = None) -> int:
         if forwarded:
             return int(_forward(forwarded[0], argv[1:]) or 0)
         return int(args.func(args) or 0)
-    except Interrupted as exc:
-        shutdown.ignore_further()
-        print(f"abgs: {exc}", file=sys.stderr)
-        return exc.exit_status
-    except AbgsError as exc:  # BadInput 2, RunFailed 1
-        print(f"abgs: error: {exc}", file=sys.stderr)
-        return exc.exit_status
-    except KeyboardInterrupt:
-        print("abgs: interrupted", file=sys.stderr)
-        return INTERRUPTED
-    except ModuleNotFoundError as exc:
-        print(f"abgs: error: {exc.name} is not available ({exc})", file=sys.stderr)
-        return FAILED
-    except RuntimeError as exc:
-        print(f"abgs: error: {exc}", file=sys.stderr)
-        return FAILED
-    except OSError as exc:  # a read or write no command caught: name the path
-        print(f"abgs: error: {io_error(exc)}", file=sys.stderr)
-        return FAILED
+    except (Interrupted, KeyboardInterrupt, Exception) as exc:
+        return _failure(shutdown.behind(exc))
     finally:
         # after a stop signal the process is on its way out (compare's pool is still
         # being joined): a second signal stays ignored, or it would kill the exit

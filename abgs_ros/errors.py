@@ -1,7 +1,7 @@
-"""One exception root for every abgs command and node, and the exit status of each kind.
+"""The errors every abgs command and node reports as one line, and the exit status of each.
 
-``abgs`` and the node executables catch :class:`AbgsError` at the top and print
-``str(exc)`` as one line; the class says the status:
+``abgs`` and the node executables catch :class:`AbgsError` and :class:`Interrupted`
+at the top and print ``str(exc)`` as one line; the class says the status:
 
 * :class:`BadInput` (2): a parameter, name, file or argument is not acceptable; the
   message names it and what is allowed.
@@ -54,8 +54,12 @@ def fallback_message(fallbacks: list[dict]) -> str:
     )
 
 
-class Interrupted(AbgsError):
-    """A signal asked us to stop; the exit status is 128 + its number."""
+class Interrupted(BaseException):
+    """A signal asked us to stop; the exit status is 128 + its number.
+
+    Like KeyboardInterrupt it is no Exception, so no ``except Exception`` (ours around
+    a bag read or a metric, or a library's) can take the stop for a failure of the work
+    it guards: it reaches the command's top, which catches it by name."""
 
     def __init__(self, signum: int, detail: str = ""):
         self.signum = int(signum)
@@ -63,7 +67,7 @@ class Interrupted(AbgsError):
         super().__init__(f"{text}; {detail}" if detail else text)
 
     @property
-    def exit_status(self) -> int:  # type: ignore[override]
+    def exit_status(self) -> int:
         return 128 + self.signum
 
 

@@ -110,6 +110,15 @@ def deferred():
             raise Interrupted(_state["first"])
 
 
+def behind(exc: BaseException) -> BaseException:
+    """``exc``, or the stop behind it: after a stop signal, any error is the Interrupted
+    a library made its own (pybind11 reports one raised in a module's init, ``import
+    rclpy`` say, as ImportError), and the command stops with the signal's status."""
+    if _state["first"] is not None and isinstance(exc, Exception):
+        return Interrupted(_state["first"])
+    return exc
+
+
 def ignore_further() -> None:
     """From now on every stop signal is ignored (the shutdown is under way).  Ignored
     by the kernel, not by a Python handler: Python puts its own handlers back to the

@@ -328,6 +328,36 @@ sys.exit(slip_controller_node.main([]))
 )
 
 
+#: a command during which a stop signal lands in a module's init: pybind11 (rclpy's
+#: _rclpy_pybind11) reports the Interrupted raised there as an ImportError
+STOP_TURNED_INTO_IMPORT_ERROR = """
+import os, signal, sys, time, types
+from abgs_ros import cli
+from abgs_ros.errors import Interrupted
+
+def main(argv):
+    try:
+        os.kill(os.getpid(), getattr(signal, argv[0]))
+        time.sleep(5)
+    except Interrupted as exc:
+        raise ImportError("initialization failed") from exc
+    return 0
+
+sys.modules["stops_in_an_import"] = types.ModuleType("stops_in_an_import")
+sys.modules["stops_in_an_import"].main = main
+cli.FORWARDED["stops"] = ("stops_in_an_import", "")
+sys.exit(cli.main(["stops", sys.argv[1]]))
+"""
+
+
+@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM"])
+def test_a_stop_a_library_turned_into_its_own_error_is_still_a_stop(spawn, name):
+    """A Ctrl-C that landed in ``import rclpy`` was an ImportError traceback, exit 1."""
+    proc = spawn(python_cmd("-c", STOP_TURNED_INTO_IMPORT_ERROR, name))
+    assert proc.wait(timeout=60) == 128 + getattr(signal, name), proc.err()
+    assert proc.err().strip().splitlines() == [f"abgs: interrupted by {name}"], proc.err()
+
+
 def test_a_stop_signal_that_lands_in_a_finaliser_stops_an_inprocess_run(spawn, tmp_path):
     mark, out = tmp_path / "landed", tmp_path / "run"
     proc = spawn(python_cmd("-c", FINALISER_IN_A_RUN, mark, 2.0, out))

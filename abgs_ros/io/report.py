@@ -214,6 +214,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(_warning(target, damage, out), file=sys.stderr)
             return FAILED
         return 0
+    except Interrupted as exc:
+        print(f"abgs: {exc}", file=sys.stderr)
+        return exc.exit_status
     except AbgsError as exc:  # ReportError, ConfigError: bad input (2); RunFailed (1)
         print(f"abgs: error: {exc}", file=sys.stderr)
         return exc.exit_status

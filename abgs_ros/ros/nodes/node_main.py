@@ -45,20 +45,8 @@ def run_nodes(label: str, names, body: Callable, argv: list[str] | None = None) 
                 name, parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)]
             )
         status = int(body(nodes) or 0)
-    except Interrupted as exc:
-        print(f"{label}: stopped: {exc}", file=sys.stderr)
-        status = exc.exit_status
-    except AbgsError as exc:
-        print(f"{label}: error: {exc}", file=sys.stderr)
-        status = exc.exit_status
-    except OSError as exc:
-        from ...errors import io_error
-
-        print(f"{label}: error: {io_error(exc)}", file=sys.stderr)
-        status = FAILED
-    except RuntimeError as exc:  # rclpy's own failures (a bad --ros-args, a dead context)
-        print(f"{label}: error: {exc}", file=sys.stderr)
-        status = FAILED
+    except (Interrupted, Exception) as exc:
+        status = _failure(label, shutdown.behind(exc))
     finally:
         shutdown.ignore_further()
         # the work is done and said: a teardown that deadlocks in DDS ends the process
@@ -67,6 +55,26 @@ def run_nodes(label: str, names, body: Callable, argv: list[str] | None = None) 
             _close(list(nodes.values()))
         shutdown.restore()
     return status
+
+
+def _failure(label: str, exc: BaseException) -> int:
+    """Say ``exc`` in one line; its exit status (an error of another kind is a bug:
+    raised, with its traceback)."""
+    if isinstance(exc, Interrupted):
+        print(f"{label}: stopped: {exc}", file=sys.stderr)
+        return exc.exit_status
+    if isinstance(exc, AbgsError):
+        print(f"{label}: error: {exc}", file=sys.stderr)
+        return exc.exit_status
+    if isinstance(exc, OSError):
+        from ...errors import io_error
+
+        print(f"{label}: error: {io_error(exc)}", file=sys.stderr)
+        return FAILED
+    if isinstance(exc, RuntimeError):  # rclpy's own failures (a bad --ros-args, a dead context)
+        print(f"{label}: error: {exc}", file=sys.stderr)
+        return FAILED
+    raise exc
 
 
 def check_params_files(args: list[str]) -> None:

@@ -419,10 +419,16 @@ class Recorder:
                 f"stopped or starved recorder process); the bag "
                 f"in {self.out} is incomplete and no metrics.json was written"
             )
-        from ...io.bag_series import series_from_bag
+        from ...io.bag_series import read_bag
         from ...sim.metrics import compute_metrics
 
-        series = series_from_bag(self.out, self.config)
+        recorded = read_bag(self.out, self.config)
+        if recorded.problems:  # metrics of what reads back, never of a bag cut short
+            raise RunFailed(
+                f"the bag in {self.out} does not read back whole: {recorded.problems[0]}; "
+                "no metrics.json was written"
+            )
+        series = recorded.series
         metrics = compute_metrics(
             self.config,
             self.scenario,
