@@ -22,7 +22,7 @@ from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 
 from abgs_ros.cli import main as abgs
-from abgs_ros.io.bag import BagReader, BagWriter
+from abgs_ros.io.bag import BagError, BagReader, BagWriter
 from abgs_ros.io.bag_series import series_from_bag
 from abgs_ros.io.runbag import STATUS_TOPICS, STEP_TOPICS, encode_string, write_run_bag
 from abgs_ros.model.params import load_config
@@ -289,6 +289,50 @@ def test_metadata_yaml_disagreeing_with_the_file(whole, tmp_path, capsys):
     assert_incomplete(code, err, text, steps, steps + 500, tmp_path / "out")
     assert "metadata.yaml counts differ" in text
     assert f"/vehicle/pose: {steps + 500} listed, {steps} read" in text
+
+
+@pytest.mark.parametrize("at_record", [1, 40])
+def test_a_stop_signal_while_reading_is_no_damage(whole, monkeypatch, at_record):
+    """A SIGTERM that lands while a bag is read (the recorder reading its bag back for
+    metrics.json, abgs report, abgs replay) is the command's stop, not damage: the read
+    took it for an unreadable record, and a recorder stopped there wrote metrics.json of
+    the part read before it (0 steps, not stopped) and exited 0."""
+    import itertools
+    import signal
+
+    from abgs_ros.errors import Interrupted
+    from abgs_ros.io import mcap_records
+    from abgs_ros.io.bag_series import read_bag
+
+    directory, _, _ = whole
+    real, calls = mcap_records._parse, itertools.count(1)
+
+    def parse(*args):
+        if next(calls) == at_record:
+            raise Interrupted(signal.SIGTERM)
+        return real(*args)
+
+    monkeypatch.setattr(mcap_records, "_parse", parse)
+    with pytest.raises(Interrupted):
+        read_bag(directory, load_config())
+    assert next(calls) > at_record  # the read went through the patched parser
+
+
+def test_a_file_metadata_yaml_lists_must_be_there(whole, tmp_path, capsys):
+    """A split bag with its second file gone was read as whole (exit 0), and a directory
+    whose listed file was replaced by another run's was read as that run."""
+    directory, _, steps = whole
+    bag, mcap = _copy(directory, tmp_path, "split")
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())
+    info = meta["rosbag2_bagfile_information"]
+    info["relative_file_paths"].append("whole_1.mcap")
+    (bag / "metadata.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+    assert BagReader(bag).problems == [f"metadata.yaml lists whole_1.mcap, which is not in {bag}"]
+    code, err, text = report(bag, tmp_path / "out", capsys)
+    assert code == 1 and "whole_1.mcap, which is not in" in text, err
+    mcap.rename(bag / "other_0.mcap")  # the listed files gone, another one there
+    with pytest.raises(BagError, match="metadata.yaml lists " + mcap.name):
+        BagReader(bag)
 
 
 def test_nothing_readable_writes_no_report(whole, tmp_path, capsys):

@@ -155,3 +155,54 @@ def test_truncated_bag_replays_what_is_readable(bag, tmp_path):
 def test_missing_bag_is_bad_input(tmp_path):
     code, err = run_replay([str(tmp_path / "nothing"), "--rate", "0"])
     assert code == 2 and "error" in err and "Traceback" not in err
+
+
+def _json_mcap(path) -> None:
+    """An MCAP file of another tool: a JSON channel with a JSON Schema."""
+    from mcap.writer import Writer
+
+    with open(path, "wb") as f:
+        writer = Writer(f)
+        writer.start()
+        schema = writer.register_schema("Point", "jsonschema", b'{"type": "object"}')
+        channel = writer.register_channel("/point", "json", schema)
+        writer.add_message(channel, log_time=1, data=b'{"x": 1}', publish_time=1)
+        writer.finish()
+
+
+def test_a_bag_of_another_tool_is_one_line_of_bad_input(tmp_path):
+    """A JSON channel was a traceback (exit 1); publishing it as CDR would be garbage."""
+    _json_mcap(tmp_path / "json.mcap")
+    code, err = run_replay([str(tmp_path / "json.mcap"), "--rate", "0"])
+    assert code == 2 and "Traceback" not in err, err
+    assert err.strip().splitlines()[-1].startswith("replay: error: /point is not a ROS 2 topic")
+
+
+@pytest.mark.parametrize(
+    "value, says", [("0", "rate: wrong type"), ("-5.0", "rate: -5 is out of range")]
+)
+def test_the_ros_entry_point_checks_the_rate(bag, value, says):
+    """``-p rate:=0`` (an integer) was a traceback; ``-p rate:=-5.0`` replayed as fast as
+    possible, exit 0."""
+    code, err = run_replay(["--ros-args", "-p", f"bag:={bag}", "-p", f"rate:={value}"], 60)
+    assert code == 2 and "Traceback" not in err, err
+    assert says in err.strip().splitlines()[-1], err
+
+
+def test_a_bag_of_a_run_that_did_not_finish_is_no_success(bag, tmp_path):
+    """A whole file of an interrupted (or failed) run: everything is published, and the
+    replay says the run did not finish, exit 1 (it said nothing, exit 0)."""
+    import shutil
+
+    import yaml
+
+    stopped = tmp_path / "stopped"
+    shutil.copytree(bag, stopped)
+    meta = yaml.safe_load((stopped / "metadata.yaml").read_text())
+    meta["rosbag2_bagfile_information"]["custom_data"]["abgs_status"] = "interrupted"
+    (stopped / "metadata.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+    total = sum(BagReader(stopped).message_counts().values())
+    code, err = run_replay([str(stopped), "--rate", "0"])
+    assert code == 1, err
+    assert f"replay: {total} messages" in err
+    assert "did not finish (abgs_status: interrupted)" in err.strip().splitlines()[-1], err

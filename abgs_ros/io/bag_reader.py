@@ -53,8 +53,8 @@ class BagReader:
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
-        self.files = self._resolve(self.path)
         self.problems: list[str] = []
+        self.files = self._resolve(self.path, self.problems)
         self.read_counts: dict[str, int] | None = None  # set by a whole raw_messages() pass
         self._scans: dict[Path, Scan] = {}
         for file in self.files:
@@ -81,6 +81,14 @@ class BagReader:
                     count,
                 )
         return out
+
+    def message_encodings(self) -> dict[str, str]:
+        """topic -> its channel's message encoding ("cdr" in a ROS 2 bag)."""
+        return {
+            channel.topic: channel.message_encoding
+            for scan in self._scans.values()
+            for channel in scan.channels.values()
+        }
 
     def message_counts(self) -> dict[str, int]:
         """topic -> number of readable messages."""
@@ -187,7 +195,9 @@ class BagReader:
     # -- internals
 
     @staticmethod
-    def _resolve(path: Path) -> list[Path]:
+    def _resolve(path: Path, problems: list[str]) -> list[Path]:
+        """The files to read; a file metadata.yaml lists but the directory lacks is a
+        problem (a split bag read in part, or another run's file read in its place)."""
         if not path.exists():
             raise BagError(f"no such bag: {path}")
         if path.is_file():
@@ -197,11 +207,20 @@ class BagReader:
             meta = path / "metadata.yaml"
             if meta.is_file():
                 try:
-                    info = _information(meta)
-                    files = [path / p for p in info.get("relative_file_paths", [])]
-                    files = [f for f in files if f.is_file()]
-                except Exception:
-                    files = []
+                    listed = [path / p for p in _information(meta).get("relative_file_paths", [])]
+                except Exception:  # unusable metadata.yaml: metadata() says why
+                    listed = []
+                files = [f for f in listed if f.is_file()]
+                problems.extend(
+                    f"metadata.yaml lists {f.name}, which is not in {path}"
+                    for f in listed
+                    if not f.is_file()
+                )
+                if listed and not files:
+                    raise BagError(
+                        f"no file of the bag in {path}: metadata.yaml lists "
+                        + ", ".join(f.name for f in listed)
+                    )
             files = files or sorted(path.glob("*.mcap"))
             if not files:
                 raise BagError(f"no .mcap file in {path}")

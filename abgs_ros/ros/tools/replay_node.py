@@ -10,7 +10,9 @@ fast, 0 as fast as possible: then the reliable topics are published keep-all, so
 DDS flow control holds the replay back to what a keep-all subscriber takes, and
 nothing is overwritten while order is kept.
 A bag without /clock gets one synthesized from the log times.  A truncated bag
-(the recorder was killed) replays what is readable and says what was missing.
+(the recorder was killed) replays what is readable and says what was missing; it,
+and a bag of a run that did not finish (``abgs_status`` interrupted, incomplete or
+failed), end with exit status 1 once all of it went out.
 """
 
 from __future__ import annotations
@@ -22,12 +24,15 @@ import yaml
 
 from ... import shutdown
 from ...cliargs import Parser, live_args, number
-from ...errors import AbgsError, Interrupted
+from ...errors import AbgsError, BadInput, Interrupted
 from ...exit_deadline import exit_deadline
 from ...exit_status import BAD_INPUT, FAILED
 from ...io.bag import BagError, BagReader
 from ..transport.contract import CLOCK, message_class
 from ..transport.env import ensure_localhost_discovery
+
+#: the fastest --rate (0: as fast as possible)
+MAX_RATE = 1e6
 
 
 def qos_from_profile(text: str):
@@ -91,6 +96,13 @@ def replay(
             q.history = HistoryPolicy.KEEP_ALL
         return q
 
+    encodings = reader.message_encodings()
+    for t, i in selected.items():
+        if encodings.get(t) != "cdr" or i.type_name.count("/") != 2:
+            raise BagError(
+                f"{t} is not a ROS 2 topic (encoding {encodings.get(t)!r}, schema "
+                f"{i.type_name!r}): a replay publishes CDR messages of pkg/msg/Type schemas"
+            )
     pubs = {
         t: node.create_publisher(message_class(i.type_name), t, qos(i.offered_qos_profiles))
         for t, i in selected.items()
@@ -116,6 +128,13 @@ def replay(
         _publish_once(reader, selected, pubs, clock_pub, rate, log, live)
         if reader.problems:  # what was readable went out; a damaged bag is no success
             log(f"replay: error: the bag {bag} is damaged: {reader.problems[0]}")
+            return FAILED
+        closed_as = reader.custom_data().get("abgs_status", "complete")
+        if closed_as != "complete":  # whole as a file, but not a whole run
+            log(
+                f"replay: error: the bag {bag} holds a run that did not finish "
+                f"(abgs_status: {closed_as}): everything in it was published"
+            )
             return FAILED
         if not loop:
             return 0
@@ -179,23 +198,29 @@ def _publish_once(reader, selected: dict, pubs: dict, clock_pub, rate: float, lo
     return sent
 
 
-def _ros_main(argv: list[str]) -> int:
+def _declared(node, name: str, default, description: str):
+    """A declared parameter's value; BadInput (one line, exit 2) for one of another type."""
     from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.exceptions import InvalidParameterTypeException
 
+    try:
+        descriptor = ParameterDescriptor(description=description)
+        return node.declare_parameter(name, default, descriptor).value
+    except InvalidParameterTypeException:
+        kind = type(default).__name__
+        hint = "; write floats with a decimal point" if kind == "float" else ""
+        raise BadInput(f"{name}: wrong type, a {kind} is needed{hint}") from None
+
+
+def _ros_main(argv: list[str]) -> int:
     from ..nodes.node_main import run_node
 
     def body(node):
-        bag = node.declare_parameter(
-            "bag", "", ParameterDescriptor(description="bag directory or .mcap")
-        ).value
-        rate = node.declare_parameter(
-            "rate",
-            1.0,
-            ParameterDescriptor(
-                description="speed-up over simulated time; 0 = as fast as possible"
-            ),
-        ).value
-        loop = node.declare_parameter("loop", False).value
+        bag = _declared(node, "bag", "", "bag directory or .mcap")
+        rate = _declared(node, "rate", 1.0, "speed-up over simulated time; 0 = as fast as possible")
+        loop = _declared(node, "loop", False, "replay again and again")
+        if not 0.0 <= rate <= MAX_RATE:
+            raise BadInput(f"rate: {rate:g} is out of range; allowed: 0 to {MAX_RATE:g}")
         if not bag:
             print("replay: error: bag: required (-p bag:=PATH)", file=sys.stderr)
             return BAD_INPUT
@@ -235,7 +260,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = Parser(prog="abgs replay", description="republish a bag with /clock")
     parser.add_argument("bag", help="bag directory (or its .mcap file)")
     parser.add_argument(
-        "--rate", type=number(0.0, 1e6), default=1.0, help="1 = real time; 0 = as fast as possible"
+        "--rate",
+        type=number(0.0, MAX_RATE),
+        default=1.0,
+        help="1 = real time; 0 = as fast as possible",
     )
     parser.add_argument("--loop", action="store_true")
     parser.add_argument("--topics", nargs="+", metavar="TOPIC")
