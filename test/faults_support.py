@@ -38,6 +38,10 @@ FILES: dict[str, bytes] = {
     "nul.yaml": (PARAMS + "    vehicle: {mass_kg: 1\0}\n").encode(),
     "deep.yaml": (PARAMS + "    vehicle: " + "[" * 50000 + "\n").encode(),
     "unhashable.yaml": (PARAMS + "    ? [a, b]\n    : 1\n").encode(),
+    # PyYAML keeps the last of two values silently
+    "duplicate.yaml": (
+        PARAMS + "    vehicle:\n      mass_kg: 1500.0\n      mass_kg: 1800.0\n"
+    ).encode(),
     "selfref.yaml": (PARAMS + "    a: &x {b: *x}\n").encode(),
     # 2^18 keys once the aliases are expanded (a few more would eat the memory of a
     # loader without the limit): refused, not expanded

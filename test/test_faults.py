@@ -189,6 +189,13 @@ BATTERY = [
     P(*RUN, "--params-file", "{fx}/nul.yaml", needle="malformed YAML", id="file-nul-byte"),
     P(*RUN, "--params-file", "{fx}/deep.yaml", needle="nested too deeply", id="file-deep"),
     P(*RUN, "--params-file", "{fx}/unhashable.yaml", needle="unhashable", id="file-unhashable"),
+    P(
+        *RUN,
+        "--params-file",
+        "{fx}/duplicate.yaml",
+        needle="at line 5: key 'mass_kg' given twice",
+        id="file-duplicate-key",
+    ),
     P(*RUN, "--params-file", "{fx}/selfref.yaml", needle="nested too deeply", id="file-self-ref"),
     P(*RUN, "--params-file", "{fx}/laughs.yaml", needle="more than", id="file-alias-bomb"),
     # ------------------------------------------------------------ scenarios

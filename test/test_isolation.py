@@ -260,6 +260,33 @@ def test_a_plant_started_twice_by_hand_refuses_the_second_and_keeps_the_first(
     assert set(per_step_counts(metrics).values()) == {metrics["steps"]}
 
 
+def test_a_recorder_renamed_by_hand_is_named_by_the_plant(spawn, ros_domain, tmp_path):
+    """``-r __node:=rec_a`` renamed the recorder's marker node too (rclpy applies a
+    process's remaps to every node in it): "Publisher already registered" and, in a
+    run, a twin of itself.  The plant, which awaits "recorder", timed out naming no one;
+    it now says who answered instead."""
+    out = tmp_path / "renamed"
+    recorder = spawn(
+        python_cmd(
+            "-m", MODULES["recorder"], "--ros-args", "-r", "__node:=rec_a",
+            "-p", f"recorder.output_dir:={out}",
+        ),
+        env=ros_domain,
+    )  # fmt: skip
+    others = [node(spawn, ros_domain, n) for n in ("slip_controller", "steering_controller")]
+    plant = node(spawn, ros_domain, "plant", "plant.startup_timeout_s:=15.0")
+    status, _, err = finish(plant, 90)
+    assert status == 1, err
+    line = err.strip().splitlines()[-1]
+    assert "waiting for recorder (ready handshake" in line, line
+    assert "ready but not awaited: rec_a" in line, line
+    for proc in [recorder, *others]:
+        proc.send_signal(signal.SIGINT)
+        finish(proc, 30)
+        assert "already registered" not in proc.err() and "another node" not in proc.err()
+        assert "Traceback" not in proc.err()
+
+
 @pytest.mark.parametrize(
     "who, given, key",
     [

@@ -138,7 +138,29 @@ def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 class _Loader(yaml.SafeLoader):
     """PyYAML's safe loader, plus the floats of YAML 1.2 (and of rcl's parameter parser)
-    that YAML 1.1 reads as strings: 1e3, 1E3, 1.0e3."""
+    that YAML 1.1 reads as strings: 1e3, 1E3, 1.0e3; a key given twice in one mapping
+    is an error (PyYAML keeps the last silently: one of the two values is a mistake)."""
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen: set = set()
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue  # ``<<: *base`` then a key: an override, as YAML means it
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    duplicate = key in seen
+                    seen.add(key)
+                except TypeError:
+                    continue  # an unhashable key: the base class says so
+                if duplicate:
+                    raise yaml.constructor.ConstructorError(
+                        "while constructing a mapping",
+                        node.start_mark,
+                        f"key {key!r} given twice",
+                        key_node.start_mark,
+                    )
+        return super().construct_mapping(node, deep)
 
 
 _Loader.add_implicit_resolver(

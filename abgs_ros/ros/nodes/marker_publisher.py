@@ -62,6 +62,9 @@ class MarkerPublisher:
                 namespace=self.namespace,
                 context=context,
                 start_parameter_services=False,
+                # the host's remaps (``-r __node:=name``) are the host node's: renamed
+                # too, this node was the host's twin
+                use_global_arguments=False,
             )
             qos = QoSProfile(depth=QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
             self._publisher = self._node.create_publisher(MarkerArray, TOPIC_NAME, qos)

@@ -206,12 +206,23 @@ class Plant:
         self.offer.board.announce(self.run_id)
 
     def start(self) -> None:
-        wait_until(
-            self.matched,
-            self.startup_timeout_s,
-            "the controllers and the recorder (ready handshake)",
-        )
+        wait_until(self.matched, self.startup_timeout_s, self._still_missing)
         self.begin()
+
+    def _still_missing(self) -> str:
+        """What the ready handshake still waits for, and who answered instead (a node
+        renamed by hand, say, is not the one plant.wait_for names)."""
+        ready = self.offer.answers()
+        missing = sorted(self.wait_for - ready)
+        if not missing:
+            return "the topics of the ready nodes to match (ready handshake)"
+        others = sorted(ready - self.wait_for)
+        return (
+            f"{', '.join(missing)} (ready handshake; plant.wait_for names "
+            f"{', '.join(sorted(self.wait_for))}"
+            + (f"; ready but not awaited: {', '.join(others)}" if others else "")
+            + ")"
+        )
 
     def fall_back(self, who: str) -> None:
         """Replace controller ``who`` by its fallback for the rest of the run."""

@@ -168,13 +168,15 @@ class Progress:
         return self._seen and not here
 
 
-def wait_until(predicate, timeout_s: float, what: str, poll_s: float = 0.005) -> None:
-    """Poll ``predicate`` until true; RuntimeError naming ``what`` after ``timeout_s``."""
+def wait_until(predicate, timeout_s: float, what, poll_s: float = 0.005) -> None:
+    """Poll ``predicate`` until true; RunFailed naming ``what`` (a string, or a callable
+    that says what is still missing) after ``timeout_s``."""
     deadline = time.monotonic() + timeout_s
     while not predicate():
         check_stop()
         if time.monotonic() > deadline:
-            raise RunFailed(f"timed out after {timeout_s:.0f} s waiting for {what}")
+            missing = what() if callable(what) else what
+            raise RunFailed(f"timed out after {timeout_s:.0f} s waiting for {missing}")
         time.sleep(poll_s)
 
 
