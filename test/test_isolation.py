@@ -287,6 +287,43 @@ def test_a_recorder_renamed_by_hand_is_named_by_the_plant(spawn, ros_domain, tmp
         assert "Traceback" not in proc.err()
 
 
+def test_a_recorder_that_comes_to_a_run_under_way_refuses_it(spawn, ros_domain, tmp_path):
+    """A second recorder (renamed) started mid-run counted its first message as step 0,
+    so every log time in its bag was early by the steps it missed.  The run itself, with
+    its own recorder, gives its solo numbers or fails saying why."""
+    coast = [f"{k}:={v}" for k, v in COASTING.items()]
+    first = tmp_path / "first"
+    others = [
+        node(spawn, ros_domain, "recorder", f"recorder.output_dir:={first}"),
+        node(spawn, ros_domain, "slip_controller"),
+        node(spawn, ros_domain, "steering_controller"),
+    ]
+    plant = node(spawn, ros_domain, "plant", "run.scenario:=split_mu", *coast)
+    deadline = time.monotonic() + 60
+    while "step 0 begins" not in plant.err():
+        assert time.monotonic() < deadline and plant.poll() is None, plant.err()
+        time.sleep(0.05)
+    late = tmp_path / "late"
+    recorder = spawn(
+        python_cmd(
+            "-m", MODULES["recorder"], "--ros-args", "-r", "__node:=rec2",
+            "-p", f"recorder.output_dir:={late}",
+        ),
+        env=ros_domain,
+    )  # fmt: skip
+    status, _, err = finish(recorder, 120)
+    assert status == 1, err
+    assert "after it began (its first /clock is t = " in err.strip().splitlines()[-1], err
+    assert not (late / "metrics.json").exists()
+    status, _, err = finish(plant, 180)
+    assert "Traceback" not in err
+    for proc in others:
+        finish(proc, 60)
+    if status == 0:
+        metrics = json.loads((first / "metrics.json").read_text())
+        assert physics(metrics) == physics(reference("split_mu", "integrated", COASTING))
+
+
 @pytest.mark.parametrize(
     "who, given, key",
     [

@@ -190,6 +190,19 @@ class Recorder:
     def bag_name(topic: str) -> str:
         return topic if topic.startswith("/") else "/" + topic
 
+    def _check_first_step(self, clock: bytes) -> None:
+        """A bag's log times count steps from 0: a recorder that came to a run already
+        under way (it missed step 0) would date every message wrong."""
+        from ..transport.cdr import decode_clock
+
+        stamp_ns = decode_clock(bytes(clock))
+        if stamp_ns != 0:
+            raise RunFailed(
+                f"joined run {self.membership.run_id} after it began (its first /clock "
+                f"is t = {stamp_ns / NS:.3f} s): a recorder must be ready before step 0, "
+                f"so the bag in {self.out} is incomplete and no metrics.json was written"
+            )
+
     def drain(self) -> int:
         """Write everything received so far; returns how many messages.  A stop signal
         waits until the batch is written: a chunk cut in half is a damaged bag."""
@@ -202,6 +215,8 @@ class Recorder:
             batch = self.inbox.take_all(topic.name)
             if batch:
                 first = self.counts[topic.name]
+                if first == 0 and topic is c.CLOCK_TOPIC:
+                    self._check_first_step(batch[0])
                 self.writer.write_many(
                     self.bag_name(topic.name), batch, first * self.period_ns, self.period_ns
                 )

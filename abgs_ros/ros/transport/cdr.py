@@ -192,3 +192,10 @@ def decode_stamped(data: bytes, count: int) -> tuple[int, list[float]]:
 
 def encode_clock(stamp_ns: int) -> bytes:
     return HEADER + _time(stamp_ns)
+
+
+def decode_clock(data: bytes) -> int:
+    """The time of a rosgraph_msgs/Clock in CDR [ns] (either byte order)."""
+    order = "<" if data[1] == 1 else ">"
+    sec, nanosec = struct.unpack_from(order + "iI", data, 4)
+    return sec * NS + nanosec
