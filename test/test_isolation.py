@@ -260,19 +260,24 @@ def test_a_plant_started_twice_by_hand_refuses_the_second_and_keeps_the_first(
     assert set(per_step_counts(metrics).values()) == {metrics["steps"]}
 
 
+def renamed_recorder(spawn, env, name: str, out):
+    """A recorder started by hand as ``name`` (``-r __node:=name``), recording to ``out``."""
+    return spawn(
+        python_cmd(
+            "-m", MODULES["recorder"], "--ros-args", "-r", f"__node:={name}",
+            "-p", f"recorder.output_dir:={out}",
+        ),
+        env=env,
+    )  # fmt: skip
+
+
 def test_a_recorder_renamed_by_hand_is_named_by_the_plant(spawn, ros_domain, tmp_path):
     """``-r __node:=rec_a`` renamed the recorder's marker node too (rclpy applies a
     process's remaps to every node in it): "Publisher already registered" and, in a
     run, a twin of itself.  The plant, which awaits "recorder", timed out naming no one;
     it now says who answered instead."""
     out = tmp_path / "renamed"
-    recorder = spawn(
-        python_cmd(
-            "-m", MODULES["recorder"], "--ros-args", "-r", "__node:=rec_a",
-            "-p", f"recorder.output_dir:={out}",
-        ),
-        env=ros_domain,
-    )  # fmt: skip
+    recorder = renamed_recorder(spawn, ros_domain, "rec_a", out)
     others = [node(spawn, ros_domain, n) for n in ("slip_controller", "steering_controller")]
     plant = node(spawn, ros_domain, "plant", "plant.startup_timeout_s:=15.0")
     status, _, err = finish(plant, 90)
@@ -304,13 +309,7 @@ def test_a_recorder_that_comes_to_a_run_under_way_refuses_it(spawn, ros_domain, 
         assert time.monotonic() < deadline and plant.poll() is None, plant.err()
         time.sleep(0.05)
     late = tmp_path / "late"
-    recorder = spawn(
-        python_cmd(
-            "-m", MODULES["recorder"], "--ros-args", "-r", "__node:=rec2",
-            "-p", f"recorder.output_dir:={late}",
-        ),
-        env=ros_domain,
-    )  # fmt: skip
+    recorder = renamed_recorder(spawn, ros_domain, "rec2", late)
     status, _, err = finish(recorder, 120)
     assert status == 1, err
     assert "after it began (its first /clock is t = " in err.strip().splitlines()[-1], err
