@@ -170,6 +170,8 @@ def test_a_dead_bag_writer_fails_the_run_in_one_line(spawn, ros_domain, tmp_path
     "args, why",
     [
         (["--nodes", "plant,nobody"], "unknown node(s) nobody"),
+        # it hosted one plant, which waited for nodes nobody started
+        (["--nodes", "plant,plant"], "plant named twice"),
         (["--nodes", "recorder,slip_controller"], "without the plant"),
         (["--ros-args", "-p"], "--ros-args"),
         # a node's own numbers: a NaN timeout ended in the watchdog's traceback

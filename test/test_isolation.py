@@ -323,6 +323,22 @@ def test_a_recorder_that_comes_to_a_run_under_way_refuses_it(spawn, ros_domain, 
         assert physics(metrics) == physics(reference("split_mu", "integrated", COASTING))
 
 
+def test_a_plant_told_not_to_wait_for_a_recorder_runs_without_one(spawn, ros_domain):
+    """``plant.wait_for`` without the recorder: the controllers waited for a recorder to
+    read their outputs, so step 0 never came and the plant blamed the controllers."""
+    controllers = [node(spawn, ros_domain, n) for n in ("slip_controller", "steering_controller")]
+    plant = node(
+        spawn,
+        ros_domain,
+        "plant",
+        "plant.wait_for:=slip_controller,steering_controller",
+        "plant.startup_timeout_s:=30.0",
+    )
+    assert finish(plant, 120)[0] == 0, plant.err()
+    for proc in controllers:
+        assert finish(proc, 60)[0] == 0, proc.err()
+
+
 @pytest.mark.parametrize(
     "who, given, key",
     [

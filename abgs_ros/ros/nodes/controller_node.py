@@ -21,6 +21,7 @@ from ..transport import contract as c
 from ..transport.handshake import (
     Membership,
     TwinWatch,
+    awaited,
     check_inputs,
     check_outputs_alone,
 )
@@ -79,7 +80,15 @@ class ControllerLoop:
         self.watchdog = None
 
     def expected_subscribers(self) -> dict[str, int]:
-        return {name: len(c.CONSUMERS.get(name, ())) + 1 for name in self.pubs}  # + the recorder
+        """Readers of each output to match before this node is ready: its consumers and
+        the recorder, those of them the plant waits for (a plant told not to wait for
+        the recorder never started: the controllers waited for it)."""
+        nodes = awaited(self.membership.offer)
+        recorder = 1 if "recorder" in nodes else 0
+        return {
+            name: sum(1 for n in c.CONSUMERS.get(name, ()) if n in nodes) + recorder
+            for name in self.pubs
+        }
 
     def matched(self) -> bool:
         """Every output and input matched its peers (RunFailed when the run is off, or

@@ -110,6 +110,9 @@ def check_nodes(names) -> tuple[str, ...]:
             f"--nodes: unknown node(s) {', '.join(unknown) or '(none)'}; "
             f"allowed: {', '.join(NODES)}"
         )
+    twice = sorted({n for n in names if list(names).count(n) > 1})
+    if twice:
+        raise BadInput(f"--nodes: {', '.join(twice)} named twice; a process hosts a node once")
     if PLANT not in names and RECORDER in names and len(set(names)) > 1:
         raise BadInput(
             "--nodes: without the plant, a process hosts controllers only, or the "

@@ -135,7 +135,7 @@ class Plant:
         )
         self._pacer = Pacer(float(run["plant.pace"]), self.config.sim.control_period_s)
         self.inbox = Inbox(node, [c.BY_NAME[name] for name in CONTROLLERS], raw=True)
-        self.offer = RunOffer(node, self.config, self.scenario, self.mode)
+        self.offer = RunOffer(node, self.config, self.scenario, self.mode, self.wait_for)
         self.run_id = self.offer.run_id
         self.diagnostics = RunDiagnostics(self.run_id, self.scenario, self.mode)
         self._heartbeat_steps = max(1, round(HEARTBEAT_S / self.config.sim.control_period_s))

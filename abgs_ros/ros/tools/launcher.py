@@ -113,14 +113,28 @@ def new_namespace() -> str:
 _NAMESPACE = re.compile(r"/|(/[A-Za-z_][A-Za-z0-9_]*)+")
 
 
+#: the longest name a graph makes under its namespace: a parameter service of its
+#: longest-named node
+LONGEST_NAME = "/steering_controller/set_parameters_atomically"
+#: rcl's limit on a fully qualified service name (255 - 8: the DDS request suffix)
+MAX_SERVICE_NAME = 255 - 8
+MAX_NAMESPACE = MAX_SERVICE_NAME - len(LONGEST_NAME)
+
+
 def check_namespace(namespace: str) -> str:
     """``namespace`` if ROS takes it as a node namespace, else BadInput (rcl would fail
-    only once the nodes start, with a lexer message)."""
+    only once the nodes start, with a lexer message or a name too long)."""
     if not _NAMESPACE.fullmatch(namespace):
         raise BadInput(
             f"--namespace: {namespace!r} is not a ROS namespace: '/' or "
             "/name[/name...] of letters, digits and underscores, not starting "
             "with a digit"
+        )
+    if len(namespace) > MAX_NAMESPACE:
+        raise BadInput(
+            f"--namespace: {len(namespace)} characters; at most {MAX_NAMESPACE}, so that "
+            f"every name under it (the longest: {LONGEST_NAME}) fits ROS's "
+            f"{MAX_SERVICE_NAME}"
         )
     return namespace
 

@@ -197,16 +197,29 @@ def run_parameters(config: Config, scenario: str, mode: str) -> dict:
     return {**config.flat, "run.scenario": scenario, "run.mode": mode}
 
 
+#: the nodes a plant waits for by default (plant.wait_for), and those an offer without
+#: the list names
+AWAITED = ("recorder", "slip_controller", "steering_controller")
+
+
+def awaited(offer: dict) -> set[str]:
+    """The nodes the run's step 0 waits for, the plant among them: the readers every
+    node must have matched before it is ready (a recorder the plant does not wait for
+    may come or not)."""
+    return {"plant", *offer.get("wait_for", AWAITED)}
+
+
 class RunOffer:
     """The plant's side: publish the offer, wait for the answers."""
 
-    def __init__(self, node, config: Config, scenario: str, mode: str):
+    def __init__(self, node, config: Config, scenario: str, mode: str, wait_for=AWAITED):
         self.run_id = uuid.uuid4().hex[:12]
         self.payload = {
             "run_id": self.run_id,
             "plant": node.get_fully_qualified_name(),
             "scenario": scenario,
             "mode": mode,
+            "wait_for": sorted(wait_for),
             "parameters_sha256": config.sha256(),
             "parameters": run_parameters(config, scenario, mode),
         }
