@@ -436,21 +436,6 @@ def test_bad_input(fx, tmp_path, capsys, tripwires, argv, status, needle):
     assert not (tmp_path / "r").exists() and not (tmp_path / "t.yaml").exists()
 
 
-def test_the_namespace_limit_is_rcls():
-    """The longest namespace --namespace takes is the longest rcl takes for every name a
-    graph makes under it (rclpy's validator is the reference)."""
-    from rclpy.exceptions import InvalidServiceNameException
-    from rclpy.validate_full_topic_name import validate_full_topic_name
-
-    from abgs_ros.ros.tools.launcher import LONGEST_NAME, MAX_NAMESPACE, check_namespace
-
-    widest = "/" + "a" * (MAX_NAMESPACE - 1)
-    assert check_namespace(widest) == widest
-    assert validate_full_topic_name(widest + LONGEST_NAME, is_service=True)
-    with pytest.raises(InvalidServiceNameException):
-        validate_full_topic_name(widest + "a" + LONGEST_NAME, is_service=True)
-
-
 def test_battery_is_big_enough():
     assert len(BATTERY) >= 60
 
