@@ -15,7 +15,7 @@ import re
 import signal
 from collections.abc import Generator, Iterable, Iterator
 
-from ..errors import BadInput, Interrupted, RunFailed
+from ..errors import BadInput, RunFailed
 from .worker import Task, execute, failed_result, init_pool_worker, install_base
 
 #: tasks handed out ahead per worker: enough that none waits for the parent, few
@@ -194,8 +194,6 @@ def _dask_results(tasks: Iterable[Task], base: dict, address: str) -> Iterator[d
             task = given.pop(future.key)
             try:
                 yield future.result()
-            except Interrupted:  # the parent's stop signal, not the task's failure
-                raise
             except Exception as exc:  # noqa: BLE001 - a worker died or the task was lost
                 yield failed_result(task, f"the Dask task failed: {type(exc).__name__}: {exc}")
             future.release()

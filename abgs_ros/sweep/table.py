@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ..errors import Interrupted, RunFailed
+from ..errors import RunFailed
 from ..outputs import TEMPORARY_GLOB, write_atomic
 from .worker import TIMING_KEYS
 
@@ -117,8 +117,6 @@ def _read(path: Path, columns: list[str] | None = None):
     _, pq = _pq()
     try:
         return pq.read_table(path, columns=columns)
-    except Interrupted:  # a stop signal while reading: the command's, not the file's
-        raise
     except OSError as exc:  # pyarrow's ArrowIOError and ArrowInvalid (a damaged file)
         raise RunFailed(f"cannot read {path}: {' '.join(str(exc).split())}") from None
     except Exception as exc:  # noqa: BLE001 - pyarrow raises its own kinds for bad data
@@ -157,8 +155,6 @@ def _schema(path: Path) -> list[str]:
     _, pq = _pq()
     try:
         return list(pq.read_schema(path).names)
-    except Interrupted:
-        raise
     except Exception as exc:  # noqa: BLE001 - pyarrow raises its own kinds for bad data
         raise RunFailed(f"cannot read {path}: {' '.join(str(exc).split())}") from None
 

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ..cliargs import DEFAULT_LAYOUT
-from ..errors import AbgsError, Interrupted, RunFailed, io_error
+from ..errors import AbgsError, RunFailed, io_error
 from ..exit_status import FAILED
 from .spec import digest
 
@@ -72,8 +72,6 @@ def execute(task: Task, base: dict | None = None) -> dict:
     metrics, error, status, io = None, None, 0, False
     try:
         metrics = _run(task)
-    except Interrupted:
-        raise  # the command's to report, not this run's
     except AbgsError as exc:
         error, status = _one_line(exc), exc.exit_status
         io = isinstance(exc, RunFailed) and isinstance(exc.__context__, OSError)

@@ -29,7 +29,7 @@ import sys
 import time
 from contextlib import ExitStack, contextmanager
 
-from ...errors import AbgsError, BadInput, Interrupted, RunFailed
+from ...errors import AbgsError, BadInput, RunFailed
 from ..transport import rclpy_adapter
 from ..transport.handshake import DISCOVERY_SETTLE_S
 from ..transport.lockstep import wait_until
@@ -94,8 +94,6 @@ def as_node(name: str):
     """Errors of a hosted node name it: one process speaks for several nodes."""
     try:
         yield
-    except Interrupted:
-        raise
     except BadInput as exc:
         raise BadInput(f"{name}: {exc}") from None
     except AbgsError as exc:
@@ -240,8 +238,6 @@ class Host:
                 self.plant.fall_back(name)
                 for other in live.values():
                     other.producer_lost(name)
-            except Interrupted:
-                raise
             except AbgsError as exc:
                 raise RunFailed(f"{order[done][0]}: {exc}") from None
 
