@@ -14,7 +14,7 @@ import json
 import math
 from pathlib import Path
 
-from ..errors import BadInput, Interrupted, RunFailed, io_error
+from ..errors import BadInput, RunFailed, io_error
 from ..model.params import load_config
 
 
@@ -169,15 +169,15 @@ def _same(stated, computed) -> bool:
     return stated == computed
 
 
-def _run_config(run_dir: Path, metrics: dict, config):
+def _run_config(metrics: dict, config, saved: dict | None):
     """The configuration the run was made with: ``config`` when it is (its digest is
-    metrics.json's), else the run's own parameters.yaml when that one is; else None."""
+    metrics.json's), else that of the run's own parameters.yaml (``saved``, as read)
+    when that one is; else None."""
     sha = metrics.get("parameters_sha256")
     if sha == config.sha256():
         return config
-    saved = run_dir / "parameters.yaml"
-    if saved.is_file():
-        own, _ = run_config(run_dir, None, {})
+    if saved is not None:
+        own = _saved_config(saved)
         if own.sha256() == sha:
             return own
     return None
@@ -195,13 +195,12 @@ def metrics_mismatch(run_dir: Path, metrics: dict, config, series, source: str) 
     from ..sim.metrics import compute_metrics
 
     scenario, mode = str(metrics["scenario"]), str(metrics.get("mode", "?"))
-    saved = run_dir / "parameters.yaml"
-    if saved.is_file():
-        flat = read_parameter_file(saved)
-        for key, stated in (("run.scenario", scenario), ("run.mode", mode)):
-            if key in flat and str(flat[key]) != stated:
-                return f"metrics.json names {key[4:]} {stated!r}, parameters.yaml {flat[key]!r}"
-    own = _run_config(run_dir, metrics, config)
+    path = run_dir / "parameters.yaml"
+    saved = read_parameter_file(path) if path.is_file() else None
+    for key, stated in (("run.scenario", scenario), ("run.mode", mode)):
+        if saved is not None and key in saved and str(saved[key]) != stated:
+            return f"metrics.json names {key[4:]} {stated!r}, parameters.yaml {saved[key]!r}"
+    own = _run_config(metrics, config, saved)
     if own is None:
         return None
     if scenario not in own.scenarios:
@@ -209,8 +208,6 @@ def metrics_mismatch(run_dir: Path, metrics: dict, config, series, source: str) 
     try:
         engine = str(metrics.get("engine", "?"))
         computed = compute_metrics(own, scenario, mode, engine, series, 0.0)
-    except Interrupted:  # a stop signal while computing: the command's, not the file's
-        raise
     except Exception as exc:  # noqa: BLE001 - a series of another scenario may not compute
         return f"metrics.json's {scenario} / {mode} cannot be computed from {source} ({exc})"
     for key, value in computed.items():
@@ -279,18 +276,25 @@ def run_from_series(series, metrics: dict, config=None, label: str | None = None
     return RunData(label, series.arrays(), metrics, config, scenario)
 
 
+def _saved_config(saved: dict):
+    """The configuration of a run's parameters.yaml (as read): its physics and
+    controller keys over the package defaults (node-local keys are not configuration)."""
+    from ..model.params import load_flat, spec_for
+
+    flat = load_flat()
+    flat.update({k: v for k, v in saved.items() if spec_for(k) is not None})
+    return load_config(flat=flat)
+
+
 def run_config(run_dir: Path, files: list[Path] | None, overrides: dict):
     """The configuration for the figures: the run's own ``parameters.yaml`` (a graph run
     writes it) when present and nothing is given, else config/*.yaml + files + overrides.
     Returns (config, where it came from)."""
     saved = Path(run_dir) / "parameters.yaml"
     if saved.is_file() and not files and not overrides:
-        from ..model.params import load_flat, read_parameter_file, spec_for
+        from ..model.params import read_parameter_file
 
-        flat = load_flat()
-        saved_values = read_parameter_file(saved).items()
-        flat.update({k: v for k, v in saved_values if spec_for(k) is not None})
-        return load_config(flat=flat), f"the run's {saved.name}"
+        return _saved_config(read_parameter_file(saved)), f"the run's {saved.name}"
     given = " with --params-file/--set" if files or overrides else ""
     return load_config(files, overrides), f"config/*.yaml{given}"
 
