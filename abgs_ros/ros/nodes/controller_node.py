@@ -24,6 +24,7 @@ from ..transport.handshake import (
     awaited,
     check_inputs,
     check_outputs_alone,
+    readers_to_match,
 )
 from ..transport.lockstep import (
     Inbox,
@@ -80,15 +81,9 @@ class ControllerLoop:
         self.watchdog = None
 
     def expected_subscribers(self) -> dict[str, int]:
-        """Readers of each output to match before this node is ready: its consumers and
-        the recorder, those of them the plant waits for (a plant told not to wait for
-        the recorder never started: the controllers waited for it)."""
-        nodes = awaited(self.membership.offer)
-        recorder = 1 if "recorder" in nodes else 0
-        return {
-            name: sum(1 for n in c.CONSUMERS.get(name, ()) if n in nodes) + recorder
-            for name in self.pubs
-        }
+        """Of the nodes the plant waits for (a plant told not to wait for the recorder
+        never started: the controllers waited for it)."""
+        return readers_to_match(self.pubs, awaited(self.membership.offer))
 
     def matched(self) -> bool:
         """Every output and input matched its peers (RunFailed when the run is off, or

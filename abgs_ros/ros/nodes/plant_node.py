@@ -32,6 +32,7 @@ from ..transport.handshake import (
     check_inputs,
     check_outputs_alone,
     json_string,
+    readers_to_match,
 )
 from ..transport.lockstep import (
     Inbox,
@@ -171,12 +172,7 @@ class Plant:
         self.diagnostics_pub.publish(d.encode(self.session.step_index * self.period_ns))
 
     def expected_subscribers(self) -> dict[str, int]:
-        recorder = 1 if "recorder" in self.wait_for else 0
-        expected = {}
-        for topic in PLANT_TOPICS:
-            consumers = [n for n in c.CONSUMERS.get(topic.name, ()) if n in self.wait_for]
-            expected[topic.name] = len(consumers) + recorder
-        return expected
+        return readers_to_match([t.name for t in PLANT_TOPICS], self.wait_for)
 
     def open(self) -> None:
         """Offer the run (once): the other nodes join it from this offer."""

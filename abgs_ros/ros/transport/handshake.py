@@ -209,6 +209,16 @@ def awaited(offer: dict) -> set[str]:
     return {"plant", *offer.get("wait_for", AWAITED)}
 
 
+def readers_to_match(topics, nodes: set[str]) -> dict[str, int]:
+    """Readers each of ``topics`` must have matched before its publisher is ready: its
+    consumers in the schedule and the recorder, those of them among ``nodes`` (the
+    nodes the run waits for)."""
+    recorder = 1 if "recorder" in nodes else 0
+    return {
+        name: sum(1 for n in c.CONSUMERS.get(name, ()) if n in nodes) + recorder for name in topics
+    }
+
+
 class RunOffer:
     """The plant's side: publish the offer, wait for the answers."""
 
