@@ -20,7 +20,7 @@ from rclpy.serialization import deserialize_message
 
 from ... import shutdown
 from ...errors import Interrupted, RunFailed, fallback_message
-from ...io.bag import BagError, BagReader, BagWriter, qos_profiles_yaml
+from ...io.bag import BagError, BagWriter, qos_profiles_yaml
 from ...io.bag_sink import BagSink
 from ...outputs import DirectoryLock, claim_run_directory, remove_bag, write_text_atomic
 from ..transport import contract as c
@@ -455,12 +455,10 @@ class Recorder:
         metrics["run_id"] = self.membership.run_id
         metrics["namespace"] = self.node.get_namespace()
         metrics["messages"] = {self.bag_name(t.name): self.counts[t.name] for t in c.ALL_TOPICS}
-        # what the bag's writer made itself (the markers), as the bag's summary counts it
-        written = BagReader(self.out).message_counts()
+        # what the bag's writer made itself (the markers), as the bag read back counts it
         for topic in c.VIEW_TOPICS:
-            metrics["messages"][self.bag_name(topic.name)] = written.get(
-                self.bag_name(topic.name), 0
-            )
+            name = self.bag_name(topic.name)
+            metrics["messages"][name] = recorded.counts.get(name, 0)
         metrics["missing_messages"] = {self.bag_name(k): v for k, v in missing.items()}
         metrics["fallbacks"] = [e for e in self.events if e.get("kind") == "fallback"]
         metrics["events"] = self.events
